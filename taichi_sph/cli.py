@@ -1,0 +1,193 @@
+"""Command line: ``taichi-sph run CASE [options]``.
+
+Bad input gets a one-line error and exit code 2; a run that goes unstable
+writes what it has and exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .config import (
+    ARCHES,
+    CASES,
+    PRECISIONS,
+    CaseConfig,
+    ConfigError,
+    OutputConfig,
+    RuntimeConfig,
+    SchemeConfig,
+    SimulationConfig,
+)
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class Progress:
+    """A progress bar on a terminal, plain log lines (every 10 %) otherwise."""
+
+    def __init__(self, stream=sys.stderr) -> None:
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.start = time.perf_counter()
+        self.stage_start = self.start
+        self.stage = ""
+        self.last_decile = -1
+        self.last_steps = 0
+
+    def __call__(self, stage: str, done: float, total: float, steps: int) -> None:
+        now = time.perf_counter()
+        if stage != self.stage:
+            if self.tty and self.stage:
+                self.stream.write("\n")
+            self.stage, self.stage_start, self.last_decile = stage, now, -1
+            self.stage_steps = steps
+        elapsed = now - self.stage_start
+        share = done / total if total else 1.0
+        rate = (steps - self.stage_steps) / elapsed if elapsed > 0 else 0.0
+        eta = elapsed * (1 - share) / share if share > 0 else float("nan")
+        what = f"step {int(done)}/{int(total)}" if stage == "settling" else (
+            f"t* {done:.2f}/{total:.2f}"
+        )
+        line = f"{stage:>8}: {what}  {rate:7.1f} steps/s  elapsed {elapsed:6.1f} s  ETA {eta:6.1f} s"
+        if self.tty:
+            filled = int(30 * share)
+            self.stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {line}")
+            if share >= 1:
+                self.stream.write("\n")
+        else:
+            decile = int(10 * share)
+            if decile > self.last_decile:
+                self.last_decile = decile
+                self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from error
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="taichi-sph", description="Two-phase WCSPH lock-exchange solver (Taichi)."
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+    run = commands.add_parser("run", help="run one case and write a netCDF result file")
+    defaults_case, defaults_scheme, defaults_out = CaseConfig(), SchemeConfig(), OutputConfig()
+    run.add_argument("case", choices=CASES, help="lock-exchange, static (Fig. 11) or tank")
+    run.add_argument("--density-light", type=float, default=defaults_case.density_light,
+                     help="light fluid rest density rho1, kg m-3 (default %(default)s)")
+    run.add_argument("--density-heavy", type=float, default=defaults_case.density_heavy,
+                     help="heavy fluid rest density rho2, kg m-3 (default %(default)s)")
+    run.add_argument("--nx", type=int, default=defaults_case.nx,
+                     help="particles along the 2 m tank; nz = nx/10 (default %(default)s)")
+    run.add_argument("--depth-ratio", type=float, default=defaults_case.depth_ratio,
+                     help="D/H of the heavy fluid in the lock, in (0, 1] (default 1)")
+    run.add_argument("--free-surface", action="store_true", help="no lid: a free surface")
+    run.add_argument("--t-star-end", type=float, default=defaults_out.t_star_end,
+                     help="last output time in t* = t sqrt(g'/H) (default %(default)s)")
+    run.add_argument("--output-interval", type=float, default=defaults_out.output_interval,
+                     help="output spacing in t* (default %(default)s)")
+    run.add_argument("--snapshots", type=_floats, default=defaults_out.snapshot_t_star,
+                     help="comma-separated t* of particle snapshots (default 0,2.55,4.95,5.7)")
+    run.add_argument("--settle-steps", type=int, default=defaults_scheme.settle_steps,
+                     help="damped settling steps before gate removal (default %(default)s)")
+    run.add_argument("--scheme", choices=("paper",), default="paper", help="scheme preset")
+    run.add_argument("--arch", choices=ARCHES, default="cpu")
+    run.add_argument("--precision", choices=PRECISIONS, default="f32")
+    run.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
+    run.add_argument("--out", type=Path, default=Path("results/run.nc"),
+                     help="result file (default %(default)s)")
+    run.add_argument("--quiet", action="store_true", help="no progress output")
+    return parser
+
+
+def config_from_args(args: argparse.Namespace) -> SimulationConfig:
+    """Validated configuration from parsed ``run`` arguments (raises ConfigError)."""
+    case = CaseConfig(
+        name=args.case,
+        density_light=args.density_light,
+        density_heavy=args.density_heavy,
+        nx=args.nx,
+        depth_ratio=args.depth_ratio,
+        lid=not args.free_surface,
+    )
+    if case.name != "tank" and case.density_light >= case.density_heavy:
+        raise ConfigError(
+            f"--density-light ({case.density_light:g}) must be below --density-heavy "
+            f"({case.density_heavy:g})"
+        )
+    return SimulationConfig(
+        case=case,
+        scheme=SchemeConfig(name=args.scheme, settle_steps=args.settle_steps),
+        runtime=RuntimeConfig(arch=args.arch, precision=args.precision, threads=args.threads),
+        output=OutputConfig(
+            t_star_end=args.t_star_end,
+            output_interval=min(args.output_interval, args.t_star_end),
+            snapshot_t_star=args.snapshots,
+        ),
+    )
+
+
+def check_writable(path: Path) -> None:
+    """Fail early (ConfigError) if ``path`` cannot be written."""
+    if path.is_dir():
+        raise ConfigError(f"output path {path} is a directory; give a file name")
+    parent = path.parent if str(path.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=parent, prefix=".write-test-"):
+            pass
+    except OSError as error:
+        raise ConfigError(f"cannot write to {parent}: {error.strerror or error}") from error
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    from .result_dataset import write_dataset
+    from .simulation import run
+
+    config = config_from_args(args)
+    check_writable(args.out)
+    progress = None if args.quiet else Progress()
+    result = run(config, progress=progress)
+    path = write_dataset(result.dataset, args.out)
+    ds = result.dataset
+    fr = ds.froude_number.sel(current="dense").item()
+    print(
+        f"{result.status}: {path} ({result.steps} steps, {result.wall_seconds:.1f} s wall); "
+        f"dense-front Froude number {fr:.3f}",
+        file=sys.stderr,
+    )
+    return EXIT_OK if result.completed else EXIT_FAILED
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``taichi-sph`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "run":
+            return _run_command(args)
+    except ConfigError as error:
+        print(f"taichi-sph: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except RuntimeError as error:
+        if "not available" in str(error):
+            print(f"taichi-sph: error: {error}", file=sys.stderr)
+            return EXIT_USAGE
+        raise
+    except KeyboardInterrupt:
+        print("taichi-sph: interrupted", file=sys.stderr)
+        return 130
+    return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,45 @@
+"""Tait equation of state per phase (SCHEME.md 2, "Equation of state").
+
+``p = B ((rho/rho0)^gamma - 1)`` with one ``B`` for both phases, so each phase
+has its own reference sound speed ``c0_k = sqrt(gamma B / rho0_k)``. Densities
+in kg m-3, pressures in Pa, speeds in m s-1.
+"""
+
+import numpy as np
+import taichi as ti
+
+
+def reference_pressure(rest_density_heavy: float, sound_speed: float, gamma: float) -> float:
+    """``B = rho0_heavy c0^2 / gamma``, Pa."""
+    return rest_density_heavy * sound_speed**2 / gamma
+
+
+@ti.func
+def pressure(rho, rest_density, b, gamma):
+    """Tait pressure, Pa."""
+    return b * (ti.pow(rho / rest_density, gamma) - 1.0)
+
+
+@ti.func
+def sound_speed(rho, rest_density, b, gamma):
+    """Local sound speed ``c = c0_k (rho/rho0_k)^((gamma-1)/2)``, m s-1."""
+    c0 = ti.sqrt(gamma * b / rest_density)
+    return c0 * ti.pow(rho / rest_density, 0.5 * (gamma - 1.0))
+
+
+def pressure_np(rho: np.ndarray, rest_density: np.ndarray, b: float, gamma: float) -> np.ndarray:
+    """numpy twin of :func:`pressure`, Pa."""
+    return b * (np.power(np.asarray(rho) / rest_density, gamma) - 1.0)
+
+
+def sound_speed_np(rho: np.ndarray, rest_density: np.ndarray, b: float, gamma: float) -> np.ndarray:
+    """numpy twin of :func:`sound_speed`, m s-1."""
+    c0 = np.sqrt(gamma * b / np.asarray(rest_density))
+    return c0 * np.power(np.asarray(rho) / rest_density, 0.5 * (gamma - 1.0))
+
+
+def density_from_pressure_np(
+    p: np.ndarray, rest_density: np.ndarray, b: float, gamma: float
+) -> np.ndarray:
+    """Inverse of the Tait law: the density at pressure ``p``, kg m-3."""
+    return np.asarray(rest_density) * np.power(1.0 + np.asarray(p) / b, 1.0 / gamma)

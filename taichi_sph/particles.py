@@ -1,0 +1,102 @@
+"""Per-particle Taichi fields (structure of arrays)."""
+
+import numpy as np
+import taichi as ti
+
+
+@ti.data_oriented
+class FluidParticles:
+    """Fluid particles of both phases. Rest density and mass are per particle.
+
+    Fields (SI units): ``position``, ``velocity`` (m, m s-1),
+    ``transport_velocity`` (the XSPH-corrected velocity that moves particles,
+    m s-1), ``acceleration`` (m s-2), ``density``, ``rest_density`` (kg m-3),
+    ``density_rate`` (kg m-3 s-1), ``pressure`` (Pa), ``sound_speed`` (m s-1),
+    ``smoothing_length`` (m), ``mass`` (kg m-1), ``phase`` (:class:`Phase`),
+    ``particle_id`` (index in the initial layout; stable across reordering).
+    """
+
+    VECTORS = ("position", "velocity", "transport_velocity", "acceleration")
+    SCALARS = ("density", "rest_density", "density_rate", "smoothing_length", "mass")
+    DERIVED = ("pressure", "sound_speed")
+
+    def __init__(self, n: int, real: type) -> None:
+        self.n = n
+        for name in self.VECTORS:
+            setattr(self, name, ti.Vector.field(2, real, n))
+            setattr(self, f"_{name}_scratch", ti.Vector.field(2, real, n))
+        for name in self.SCALARS:
+            setattr(self, name, ti.field(real, n))
+            setattr(self, f"_{name}_scratch", ti.field(real, n))
+        for name in self.DERIVED:
+            setattr(self, name, ti.field(real, n))
+        self.phase = ti.field(ti.i32, n)
+        self.particle_id = ti.field(ti.i32, n)
+        self._phase_scratch = ti.field(ti.i32, n)
+        self._particle_id_scratch = ti.field(ti.i32, n)
+        self.scratch_density = ti.field(real, n)
+        self._dtype = np.float64 if real == ti.f64 else np.float32
+        carried = self.VECTORS + self.SCALARS + ("phase", "particle_id")
+        self._carried = [getattr(self, name) for name in carried]
+        self._scratch = [getattr(self, f"_{name}_scratch") for name in carried]
+
+    def reorder(self, order) -> None:
+        """Permute every carried field so that slot ``k`` holds particle ``order[k]``."""
+        self._reorder(order)
+
+    @ti.kernel
+    def _reorder(self, order: ti.template()):
+        for k in range(self.n):
+            src = order[k]
+            for m in ti.static(range(len(self._carried))):
+                self._scratch[m][k] = self._carried[m][src]
+        for k in range(self.n):
+            for m in ti.static(range(len(self._carried))):
+                self._carried[m][k] = self._scratch[m][k]
+
+    def load(self, **arrays: np.ndarray) -> None:
+        """Copy numpy arrays (in initial order) into the fields."""
+        for name, values in arrays.items():
+            target = getattr(self, name)
+            dtype = np.int32 if target.dtype == ti.i32 else self._dtype
+            target.from_numpy(np.ascontiguousarray(values, dtype=dtype))
+
+    def to_numpy(self, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+        """Named fields as numpy arrays, back in the initial particle order."""
+        ids = self.particle_id.to_numpy()
+        out = {}
+        for name in names:
+            values = getattr(self, name).to_numpy()
+            ordered = np.empty_like(values)
+            ordered[ids] = values
+            out[name] = ordered
+        return out
+
+
+@ti.data_oriented
+class BoundaryParticles:
+    """Fixed wall particles (positions only; no density or pressure)."""
+
+    def __init__(self, capacity: int, real: type) -> None:
+        self.capacity = capacity
+        self.n = 0
+        self._dtype = np.float64 if real == ti.f64 else np.float32
+        self.position = ti.Vector.field(2, real, max(capacity, 1))
+        self._position_scratch = ti.Vector.field(2, real, max(capacity, 1))
+
+    def load(self, position: np.ndarray) -> None:
+        """Replace the active boundary particles by ``position`` (m, shape (n, 2))."""
+        if len(position) > self.capacity:
+            raise ValueError("more boundary particles than allocated")
+        self.n = len(position)
+        padded = np.zeros((max(self.capacity, 1), 2))
+        padded[: self.n] = position
+        self.position.from_numpy(padded.astype(self._dtype))
+
+    @ti.kernel
+    def reorder(self, order: ti.template(), n: ti.i32):
+        """Permute the first ``n`` positions by ``order``."""
+        for k in range(n):
+            self._position_scratch[k] = self.position[order[k]]
+        for k in range(n):
+            self.position[k] = self._position_scratch[k]

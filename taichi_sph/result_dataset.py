@@ -1,0 +1,235 @@
+"""Result files (``shared/DATASET.md``): one table of names, units and long names,
+the dataset built from a run's records, and an atomic netCDF writer."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from . import __version__
+from .config import SimulationConfig
+from .diagnostics import DEPTH_COMMENT, FRONT_COMMENT, SPEED_COMMENT
+
+VARIABLES: dict[str, dict[str, str]] = {
+    "t_star": {"long_name": "dimensionless time t sqrt(g'/H)", "units": "1"},
+    "time": {"long_name": "time since gate removal", "units": "s"},
+    "current": {"long_name": "gravity current (dense: along the bed; light: along the top)"},
+    "x": {"long_name": "horizontal position of profile cell centre", "units": "m"},
+    "z": {"long_name": "height of profile cell centre above the bed", "units": "m",
+          "positive": "up"},
+    "snapshot": {"long_name": "t* of stored particle states", "units": "1"},
+    "particle": {"long_name": "particle index within a snapshot", "units": "1"},
+    "front_position": {"long_name": "distance of the current's nose from the gate",
+                       "units": "m", "comment": FRONT_COMMENT},
+    "current_depth": {"long_name": "mean thickness of the current behind its head",
+                      "units": "m", "comment": DEPTH_COMMENT},
+    "interface_height": {"long_name": "thickness of the dense layer in each column",
+                         "units": "m",
+                         "comment": "dense-particle volume (m/rho) per column width"},
+    "pressure": {"long_name": "mean particle pressure in each profile cell", "units": "Pa",
+                 "comment": "NaN where a cell holds no fluid particle"},
+    "dense_fraction": {"long_name": "dense share of fluid volume in each profile cell",
+                       "units": "1"},
+    "bed_pressure": {"long_name": "pressure on the bed", "units": "Pa",
+                     "comment": "mean of p + rho g z over particles within 2 spacings of "
+                                "the bed"},
+    "kinetic_energy": {"long_name": "kinetic energy of the fluid per unit width",
+                       "units": "J m-1"},
+    "potential_energy": {"long_name": "potential energy of the fluid above the bed per unit "
+                                      "width", "units": "J m-1"},
+    "interface_rms_departure": {"long_name": "RMS departure of the dense-layer thickness "
+                                             "from its initial value", "units": "m"},
+    "crossed_fraction": {"long_name": "share of fluid particles on the other phase's side of "
+                                      "the initial interface", "units": "1",
+                         "comment": "static case: interface at half depth; lock: z = D"},
+    "front_speed": {"long_name": "fitted front speed", "units": "m s-1",
+                    "comment": SPEED_COMMENT},
+    "froude_number": {"long_name": "Froude number front_speed / sqrt(g' H)", "units": "1"},
+    "froude_number_lock_depth": {"long_name": "Froude number front_speed / sqrt(g' D)",
+                                 "units": "1"},
+    "particle_x": {"long_name": "particle horizontal position", "units": "m"},
+    "particle_z": {"long_name": "particle height", "units": "m"},
+    "particle_phase": {"long_name": "particle kind", "units": "1",
+                       "flag_values": "0 1 2", "flag_meanings": "light dense boundary"},
+    "particle_pressure": {"long_name": "particle pressure", "units": "Pa"},
+    "particle_speed": {"long_name": "particle speed", "units": "m s-1"},
+    "particle_density": {"long_name": "particle density", "units": "kg m-3"},
+}
+
+BIG_FIELDS = ("pressure", "dense_fraction", "particle_x", "particle_z", "particle_pressure",
+              "particle_speed", "particle_density")
+
+
+@dataclass
+class RunRecord:
+    """Diagnostics gathered at each output time, and particle snapshots."""
+
+    t_star: list[float]
+    x: np.ndarray
+    z: np.ndarray
+    front_position: list[tuple[float, float]] = field(default_factory=list)
+    current_depth: list[tuple[float, float]] = field(default_factory=list)
+    interface_height: list[np.ndarray] = field(default_factory=list)
+    pressure: list[np.ndarray] = field(default_factory=list)
+    dense_fraction: list[np.ndarray] = field(default_factory=list)
+    bed_pressure: list[np.ndarray] = field(default_factory=list)
+    kinetic_energy: list[float] = field(default_factory=list)
+    potential_energy: list[float] = field(default_factory=list)
+    interface_rms_departure: list[float] = field(default_factory=list)
+    crossed_fraction: list[float] = field(default_factory=list)
+    snapshot_t_star: list[float] = field(default_factory=list)
+    snapshots: dict[float, dict[str, np.ndarray]] = field(default_factory=dict)
+
+    @property
+    def recorded(self) -> int:
+        """Output times recorded so far."""
+        return len(self.kinetic_energy)
+
+
+def _padded(values: list, shape: tuple[int, ...], count: int) -> np.ndarray:
+    """Stack ``values`` and pad with NaN to ``count`` entries along the first axis."""
+    out = np.full((count, *shape), np.nan)
+    if values:
+        out[: len(values)] = np.asarray(values, dtype=float).reshape(len(values), *shape)
+    return out
+
+
+def git_commit() -> str:
+    """Commit of the package's checkout, or ``"unknown"``."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
+            text=True, timeout=5, check=True,
+        )
+        return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def config_attributes(config: SimulationConfig, derived: dict[str, float]) -> dict:
+    """Global attributes: the whole configuration as JSON and each parameter by name."""
+    case, scheme, run = config.case, config.scheme, config.runtime
+    attrs = {
+        "Conventions": "CF-1.10",
+        "title": f"taichi-sph {case.name} run",
+        "source": f"taichi-sph {__version__}",
+        "run_config_json": config.to_json(),
+        "case": case.name,
+        "density_light": case.density_light,
+        "density_heavy": case.density_heavy,
+        "density_ratio": case.density_ratio,
+        "depth_ratio": case.depth_ratio,
+        "lock_depth": case.lock_depth,
+        "lid": int(case.lid),
+        "tank_length": case.tank_length,
+        "tank_depth": case.tank_depth,
+        "gravity": case.gravity,
+        "kinematic_viscosity": case.kinematic_viscosity,
+        "nx": case.nx,
+        "nz": case.nz,
+        "particle_spacing": case.particle_spacing,
+        "sound_speed_factor": scheme.sound_speed_factor,
+        "boundary_beta": scheme.boundary_beta,
+        "boundary_kernel_normalisation": scheme.boundary_kernel_normalisation,
+        "boundary_force_form": scheme.boundary_force_form,
+        "wall_gap": scheme.wall_gap,
+        "xsph_eps": scheme.xsph_eps,
+        "shepard_interval": scheme.shepard_interval,
+        "settle_steps": scheme.settle_steps,
+        "scheme": scheme.name,
+        "arch": run.arch,
+        "precision": run.precision,
+        "threads": run.threads if run.threads is not None else 0,
+        "package_version": __version__,
+        "git_commit": git_commit(),
+    }
+    attrs.update(derived)
+    return attrs
+
+
+def build_run_dataset(
+    config: SimulationConfig, record: RunRecord, attrs: dict, front_speed: np.ndarray,
+    time_scale: float, reduced_gravity: float,
+) -> xr.Dataset:
+    """The DATASET.md "One run" dataset from a run's record (missing outputs are NaN)."""
+    n_t = len(record.t_star)
+    nx, nz = len(record.x), len(record.z)
+    t_star = np.asarray(record.t_star)
+    data = {
+        "front_position": (("current", "t_star"), _padded(record.front_position, (2,), n_t).T),
+        "current_depth": (("current", "t_star"), _padded(record.current_depth, (2,), n_t).T),
+        "interface_height": (("t_star", "x"), _padded(record.interface_height, (nx,), n_t)),
+        "pressure": (("t_star", "z", "x"), _padded(record.pressure, (nz, nx), n_t)),
+        "dense_fraction": (("t_star", "z", "x"), _padded(record.dense_fraction, (nz, nx), n_t)),
+        "bed_pressure": (("t_star", "x"), _padded(record.bed_pressure, (nx,), n_t)),
+        "kinetic_energy": (("t_star",), _padded(record.kinetic_energy, (), n_t)),
+        "potential_energy": (("t_star",), _padded(record.potential_energy, (), n_t)),
+        "interface_rms_departure": (("t_star",), _padded(record.interface_rms_departure, (),
+                                                         n_t)),
+        "crossed_fraction": (("t_star",), _padded(record.crossed_fraction, (), n_t)),
+        "front_speed": (("current",), front_speed),
+        "froude_number": (("current",), front_speed / np.sqrt(reduced_gravity
+                                                              * config.case.tank_depth)),
+        "froude_number_lock_depth": (("current",), front_speed / np.sqrt(
+            reduced_gravity * config.case.lock_depth)),
+    }
+    snapshot_times = np.asarray(record.snapshot_t_star, dtype=float)
+    if snapshot_times.size:
+        n_particles = max((len(s["particle_x"]) for s in record.snapshots.values()), default=0)
+        for name in ("particle_x", "particle_z", "particle_phase", "particle_pressure",
+                     "particle_speed", "particle_density"):
+            if name == "particle_phase":
+                values = np.full((snapshot_times.size, n_particles), -1, dtype=np.int8)
+            else:
+                values = np.full((snapshot_times.size, n_particles), np.nan)
+            for k, t in enumerate(snapshot_times):
+                if t in record.snapshots:
+                    values[k] = record.snapshots[t][name]
+            data[name] = (("snapshot", "particle"), values)
+    coords = {
+        "t_star": ("t_star", t_star),
+        "time": ("t_star", t_star * time_scale),
+        "current": ("current", np.array(["dense", "light"])),
+        "z": ("z", np.asarray(record.z)),
+        "x": ("x", np.asarray(record.x)),
+    }
+    if snapshot_times.size:
+        coords["snapshot"] = ("snapshot", snapshot_times)
+    ds = xr.Dataset(data, coords=coords, attrs=attrs)
+    for name in list(ds.variables):
+        ds[name].attrs.update(VARIABLES.get(name, {}))
+    return ds
+
+
+def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Write ``ds`` as netCDF-4 to a temporary file beside ``path``, then rename it
+    into place, so a crash never leaves a half-written file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    encoding = {}
+    for name in ds.data_vars:
+        if name in BIG_FIELDS:
+            encoding[name] = {"dtype": "float32", "zlib": True, "complevel": 4}
+        if name == "particle_phase":
+            encoding[name] = {"dtype": "int8", "zlib": True, "_FillValue": -1}
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_config(ds: xr.Dataset) -> SimulationConfig:
+    """The configuration stored in a result file."""
+    return SimulationConfig.from_dict(json.loads(ds.attrs["run_config_json"]))

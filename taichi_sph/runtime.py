@@ -1,0 +1,48 @@
+"""The one place where Taichi is initialised (never at import)."""
+
+from __future__ import annotations
+
+import taichi as ti
+
+from .config import RuntimeConfig
+
+_ARCHES = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
+_active: RuntimeConfig | None = None
+
+
+def real_type(precision: str) -> type:
+    """Taichi real type for ``"f32"`` or ``"f64"``."""
+    return ti.f64 if precision == "f64" else ti.f32
+
+
+def init(runtime: RuntimeConfig) -> None:
+    """Start (or restart, if the settings changed) the Taichi runtime.
+
+    Restarting frees every field allocated before, so callers build their
+    solver after this call.
+    """
+    global _active
+    if _active == runtime:
+        return
+    options: dict = {
+        "arch": _ARCHES[runtime.arch],
+        "default_fp": real_type(runtime.precision),
+        "default_ip": ti.i32,
+        "offline_cache": runtime.offline_cache,
+        "log_level": ti.WARN,
+        "random_seed": 0,
+    }
+    if runtime.threads is not None:
+        options["cpu_max_num_threads"] = runtime.threads
+    if _active is not None:
+        ti.reset()
+    ti.init(**options)
+    if runtime.arch != "cpu" and ti.lang.impl.current_cfg().arch == ti.cpu:
+        _active = None
+        raise RuntimeError(f"arch {runtime.arch!r} is not available on this machine")
+    _active = runtime
+
+
+def active() -> RuntimeConfig | None:
+    """The runtime configuration in force, if Taichi is initialised."""
+    return _active

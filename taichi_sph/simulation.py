@@ -1,0 +1,182 @@
+"""One run: connects the solver, the diagnostics and the result file.
+
+The solver knows nothing of files or progress; this layer settles it, removes
+the gate, advances it to each output time, turns snapshots into diagnostics
+and builds the DATASET.md dataset.
+"""
+
+from __future__ import annotations
+
+import time as wallclock
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from . import diagnostics as diag
+from .config import ConfigError, SimulationConfig
+from .initial_conditions import Phase
+from .result_dataset import RunRecord, build_run_dataset, config_attributes
+from .solver import SimulationError, Snapshot, Solver
+
+ProgressCallback = Callable[[str, float, float, int], None]
+"""``progress(stage, done, total, steps)``: stage ``"settling"`` counts steps,
+stage ``"running"`` counts t*."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A finished (or failed) run: its dataset, status and cost."""
+
+    dataset: xr.Dataset
+    status: str
+    steps: int
+    wall_seconds: float
+
+    @property
+    def completed(self) -> bool:
+        """True when the run reached its last output time."""
+        return self.status == "completed"
+
+
+def geometry_of(config: SimulationConfig) -> diag.Geometry:
+    """The case geometry the diagnostics need."""
+    case = config.case
+    return diag.Geometry(
+        tank_length=case.tank_length,
+        tank_depth=case.tank_depth,
+        lock_depth=case.lock_depth if case.name == "lock-exchange" else case.tank_depth,
+        particle_spacing=case.particle_spacing,
+        gravity=case.gravity,
+    )
+
+
+def initial_interface(config: SimulationConfig) -> float:
+    """Height of the initial flat interface tracked by the mixing diagnostics, m."""
+    case = config.case
+    if case.name == "static":
+        return (case.nz // 2) * case.particle_spacing
+    if case.name == "lock-exchange":
+        return case.lock_depth
+    return case.nz * case.particle_spacing
+
+
+def record_output(
+    record: RunRecord, snap: Snapshot, config: SimulationConfig,
+    x_edges: np.ndarray, z_edges: np.ndarray,
+) -> None:
+    """Append the diagnostics of one snapshot to ``record``."""
+    geometry = geometry_of(config)
+    volume = snap.mass / snap.density
+    dense = snap.phase == Phase.DENSE
+    fronts, depths = diag.fronts_and_depths(snap.x, volume, dense, geometry)
+    pressure, fraction = diag.cell_fields(
+        snap.x, snap.z, volume, dense, snap.pressure, x_edges, z_edges
+    )
+    record.front_position.append(fronts)
+    record.current_depth.append(depths)
+    record.interface_height.append(diag.layer_thickness(snap.x, volume, dense, x_edges))
+    record.pressure.append(pressure)
+    record.dense_fraction.append(fraction)
+    record.bed_pressure.append(
+        diag.bed_pressure(snap.x, snap.z, snap.density, snap.pressure, x_edges, geometry)
+    )
+    record.kinetic_energy.append(diag.kinetic_energy(snap.mass, snap.u, snap.w))
+    record.potential_energy.append(diag.potential_energy(snap.mass, snap.z, geometry.gravity))
+    rms, crossed = diag.interface_departure(
+        snap.x, snap.z, volume, dense, initial_interface(config), x_edges
+    )
+    record.interface_rms_departure.append(rms)
+    record.crossed_fraction.append(crossed)
+
+
+def particle_arrays(snap: Snapshot) -> dict[str, np.ndarray]:
+    """Fluid then boundary particles, as stored in ``particle_*`` variables."""
+    n_b = len(snap.boundary_x)
+    return {
+        "particle_x": np.concatenate([snap.x, snap.boundary_x]),
+        "particle_z": np.concatenate([snap.z, snap.boundary_z]),
+        "particle_phase": np.concatenate([snap.phase, np.full(n_b, Phase.BOUNDARY)]).astype(
+            np.int8
+        ),
+        "particle_pressure": np.concatenate([snap.pressure, np.full(n_b, np.nan)]),
+        "particle_speed": np.concatenate([np.hypot(snap.u, snap.w), np.zeros(n_b)]),
+        "particle_density": np.concatenate([snap.density, np.full(n_b, np.nan)]),
+    }
+
+
+def time_scale_of(config: SimulationConfig) -> float:
+    """Seconds per unit t*; the tank case (one fluid) uses ``sqrt(H/g)``."""
+    if config.case.name == "tank":
+        return float(np.sqrt(config.case.tank_depth / config.case.gravity))
+    return config.case.time_scale
+
+
+def run(config: SimulationConfig, progress: ProgressCallback | None = None) -> RunResult:
+    """Run one case to ``config.output.t_star_end`` and return its dataset.
+
+    A run that goes unstable stops and returns what it has with
+    ``status = "failed: <reason>"``.
+    """
+    case = config.case
+    if case.name != "tank" and case.density_light >= case.density_heavy:
+        raise ConfigError(
+            f"density_light ({case.density_light}) must be below density_heavy "
+            f"({case.density_heavy}) for a two-fluid case"
+        )
+    start = wallclock.perf_counter()
+    time_scale = time_scale_of(config)
+    x_edges, z_edges = diag.profile_edges(
+        case.tank_length, case.tank_depth, config.output.profile_bin
+    )
+    output_times = config.output.output_times()
+    snapshot_times = set(config.output.snapshot_times())
+    record = RunRecord(
+        t_star=output_times,
+        x=diag.centres(x_edges),
+        z=diag.centres(z_edges),
+        snapshot_t_star=sorted(snapshot_times),
+    )
+    solver = Solver(config)
+    status = "completed"
+    try:
+        solver.settle(
+            callback=None if progress is None
+            else lambda done, total: progress("settling", done, total, solver.step_count)
+        )
+        solver.remove_gate()
+        for t_star in output_times:
+            solver.advance_to(t_star * time_scale)
+            snap = solver.snapshot()
+            record_output(record, snap, config, x_edges, z_edges)
+            if t_star in snapshot_times:
+                record.snapshots[t_star] = particle_arrays(snap)
+            if progress is not None:
+                progress("running", t_star, output_times[-1], solver.step_count)
+    except SimulationError as error:
+        status = f"failed: {error.reason}"
+    times = np.asarray(output_times[: record.recorded]) * time_scale
+    fronts = np.asarray(record.front_position).reshape(-1, 2)
+    speeds = np.array(
+        [diag.front_speed(times, fronts[:, k], case.tank_depth) for k in range(2)]
+    )
+    wall = wallclock.perf_counter() - start
+    reduced_gravity = case.reduced_gravity if case.name != "tank" else case.gravity
+    derived = {
+        "smoothing_length": solver.initial_smoothing_length,
+        "alpha": solver.alpha,
+        "reference_pressure": solver.reference_pressure,
+        "sound_speed": config.scheme.sound_speed_factor * case.max_speed,
+        "boundary_stiffness": solver.boundary_stiffness,
+        "reduced_gravity": reduced_gravity,
+        "time_scale": time_scale,
+        "fluid_particles": solver.n_fluid,
+        "boundary_particles": solver.n_boundary,
+        "steps": solver.step_count,
+        "wall_time": wall,
+        "status": status,
+    }
+    attrs = config_attributes(config, derived)
+    ds = build_run_dataset(config, record, attrs, speeds, time_scale, reduced_gravity)
+    return RunResult(dataset=ds, status=status, steps=solver.step_count, wall_seconds=wall)

@@ -1,0 +1,538 @@
+"""The two-phase WCSPH solver: one ``@ti.data_oriented`` object owning its fields.
+
+The solver does no file I/O, printing or plotting: it exposes :meth:`Solver.step`,
+:meth:`Solver.settle`, :meth:`Solver.remove_gate`, :meth:`Solver.advance_to`
+and :meth:`Solver.snapshot` (numpy arrays out). Equation names refer to
+``shared/SCHEME.md`` section 2.
+
+One step (Kajtar & Monaghan 2008, with ``v^`` the XSPH-corrected velocity)::
+
+    x   += dt/2 v^n                ; rho += dt/2 D^n ; h *= 1 - dt/4 D^n/rho^n
+    F    = forces(x^{n+1/2}, rho^{n+1/2}, v^n)           (neighbour pass 1)
+    v   += dt F                    ; x += dt/2 v^{n+1}
+    D, xi = density rate and XSPH at (x, v^{n+1})         (neighbour pass 2)
+    x   += dt/2 eps xi             ; rho += dt/2 D^{n+1} ; h /= 1 + dt/4 D^{n+1}/rho^{n+1}
+
+*(choice)* Viscosity at the half step uses ``v^n``, the only velocity defined
+there; the XSPH shift ``dt/2 eps xi`` of the second half drift is applied after
+pass 2, so ``D^{n+1}`` is evaluated before that small shift.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from . import runtime
+from .config import SimulationConfig
+from .initial_conditions import InitialState, Phase, Walls, build_initial_state
+from .momentum import (
+    artificial_viscosity,
+    density_rate,
+    pressure_term,
+    shepard_weights,
+    signal_velocity,
+    tensile_coefficient,
+    tensile_term,
+    xsph_correction,
+)
+from .neighbour_grid import NeighbourGrid
+from .particles import BoundaryParticles, FluidParticles
+from .smoothing_kernels import boundary_w0, wendland_c2, wendland_c2_derivative
+from .time_integration import (
+    courant_time_step,
+    force_time_step,
+    full_step_smoothing_length,
+    half_step_smoothing_length,
+    settling_damping,
+)
+from .wall_boundary import FORCE_FORMS, boundary_force
+from .equation_of_state import pressure, sound_speed
+
+SMOOTHING_LENGTH_HEADROOM = 1.15
+"""Neighbour cells are ``2 h0 * headroom`` wide; a run fails if any ``h`` grows past it."""
+
+
+class SimulationError(RuntimeError):
+    """The run went unstable; ``reason`` says how."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Particle state at one time, numpy arrays in initial particle order (SI units)."""
+
+    time: float
+    x: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+    density: np.ndarray
+    rest_density: np.ndarray
+    pressure: np.ndarray
+    mass: np.ndarray
+    phase: np.ndarray
+    boundary_x: np.ndarray
+    boundary_z: np.ndarray
+
+
+@ti.data_oriented
+class Solver:
+    """WCSPH model of one case, built from a :class:`SimulationConfig`.
+
+    Creating a solver initialises Taichi for ``config.runtime`` (restarting it,
+    and freeing older solvers' fields, if the runtime settings differ).
+    """
+
+    def __init__(self, config: SimulationConfig, state: InitialState | None = None) -> None:
+        runtime.init(config.runtime)
+        self.config = config
+        case, scheme = config.case, config.scheme
+        self.state = state if state is not None else build_initial_state(config)
+        real = runtime.real_type(config.runtime.precision)
+        self.walls: Walls = self.state.walls
+        self.has_lid = self.walls.lid is not None
+        self.lid_height = self.walls.lid if self.walls.lid is not None else 0.0
+
+        dp = case.particle_spacing
+        h0 = scheme.smoothing_length_factor * dp
+        self.particle_spacing = dp
+        self.initial_smoothing_length = h0
+        self.max_smoothing_length = h0 * SMOOTHING_LENGTH_HEADROOM
+        self.reference_pressure = self.state.reference_pressure
+        self.gamma = scheme.eos_exponent
+        self.gravity = case.gravity
+        self.alpha = (
+            scheme.alpha
+            if scheme.alpha is not None
+            else 8.0 * case.kinematic_viscosity / (h0 * self.state.sound_speed)
+        )
+        self.xsph_eps = scheme.xsph_eps
+        self.boundary_stiffness = scheme.boundary_stiffness_factor * case.gravity * case.tank_depth
+        self.stiffness_over_beta = self.boundary_stiffness / scheme.boundary_beta
+        self.boundary_w0 = boundary_w0(scheme.boundary_kernel_normalisation)
+        self.boundary_spacing = dp / scheme.boundary_beta
+        self.boundary_mass = self.state.boundary_mass
+        self.force_form = FORCE_FORMS[scheme.boundary_force_form]
+        self.mean_pair_h = scheme.pair_smoothing_length == "mean"
+        self.use_tensile = scheme.tensile_correction
+        self.tensile_coefficient = scheme.tensile_coefficient
+        self.tensile_exponent = scheme.tensile_exponent
+        self.relative_signal = scheme.signal_velocity_relative
+        self.use_boundary_viscosity = scheme.boundary_viscosity
+        self.courant_factor = scheme.courant_factor
+        self.force_factor = scheme.force_time_step_factor or 0.0
+        self.max_density_deviation = scheme.max_density_deviation
+
+        n = len(self.state.position)
+        self.n_fluid = n
+        self.fluid = FluidParticles(n, real)
+        self.boundary = BoundaryParticles(len(self.state.boundary_position), real)
+        cell = 2.0 * self.max_smoothing_length
+        walls = self.walls
+        origin = (walls.left - cell, walls.bed - cell)
+        extent = (walls.right - walls.left + 2 * cell, walls.top - walls.bed + 2 * cell)
+        self.grid = NeighbourGrid(origin, extent, cell, n)
+        self.boundary_grid = NeighbourGrid(origin, extent, cell, len(self.state.boundary_position))
+
+        self._time_step_field = ti.field(real, ())
+        self._nonfinite = ti.field(ti.i32, ())
+        self._outside = ti.field(ti.i32, ())
+        self._worst_density = ti.field(real, ())
+        self._worst_particle = ti.field(ti.i32, ())
+        self._largest_h = ti.field(real, ())
+
+        self.time = 0.0
+        """Simulated time since gate removal, s (negative never; settling is not timed)."""
+        self.step_count = 0
+        """Steps taken, settling included (sets the Shepard schedule)."""
+        self.gate_removed = False
+
+        state_ = self.state
+        self.fluid.load(
+            position=state_.position,
+            velocity=np.zeros_like(state_.position),
+            transport_velocity=np.zeros_like(state_.position),
+            acceleration=np.zeros_like(state_.position),
+            density=state_.density,
+            rest_density=state_.rest_density,
+            density_rate=np.zeros(n),
+            smoothing_length=state_.smoothing_length,
+            mass=state_.mass,
+            phase=state_.phase.astype(np.int32),
+            particle_id=np.arange(n, dtype=np.int32),
+        )
+        self._load_boundary(state_.boundary_position)
+        self._sort_fluid()
+        self._update_pressure()
+        self._density_rate_and_xsph()
+        self._set_transport_velocity()
+
+    # ------------------------------------------------------------------ setup
+    def _load_boundary(self, position: np.ndarray) -> None:
+        self.boundary.load(position)
+        self.boundary_grid.sort(self.boundary.position, self.boundary.n)
+        self.boundary.reorder(self.boundary_grid.order, self.boundary.n)
+        self.boundary_grid.sort(self.boundary.position, self.boundary.n)
+
+    def _sort_fluid(self) -> None:
+        self.grid.sort(self.fluid.position, self.n_fluid)
+        self.fluid.reorder(self.grid.order)
+
+    # ---------------------------------------------------------------- physics
+    @ti.func
+    def _pair_h(self, h_i, h_j):
+        h = 0.0
+        if ti.static(self.mean_pair_h):
+            h = 0.5 * (h_i + h_j)
+        else:
+            h = ti.max(h_i, h_j)
+        return h
+
+    @ti.kernel
+    def _update_pressure(self):
+        # Tait EOS per phase, one common B (SCHEME.md "Equation of state").
+        for i in range(self.n_fluid):
+            self.fluid.pressure[i] = pressure(
+                self.fluid.density[i],
+                self.fluid.rest_density[i],
+                self.reference_pressure,
+                self.gamma,
+            )
+            self.fluid.sound_speed[i] = sound_speed(
+                self.fluid.density[i],
+                self.fluid.rest_density[i],
+                self.reference_pressure,
+                self.gamma,
+            )
+
+    @ti.kernel
+    def _forces(self):
+        # Momentum equation: pressure, artificial viscosity, tensile term, walls, gravity.
+        for i in range(self.n_fluid):
+            x_i, v_i, rho_i, p_i = (
+                self.fluid.position[i],
+                self.fluid.velocity[i],
+                self.fluid.density[i],
+                self.fluid.pressure[i],
+            )
+            h_i, c_i = self.fluid.smoothing_length[i], self.fluid.sound_speed[i]
+            tensile_i = tensile_coefficient(p_i, rho_i, self.tensile_coefficient)
+            acc = ti.Vector([0.0, -self.gravity])
+            cell = self.grid.cell_coordinates(x_i)
+            for dz in ti.static(range(-1, 2)):
+                first, end = self.grid.row_range(cell, dz)
+                for j in range(first, end):
+                    r_ij = x_i - self.fluid.position[j]
+                    r = r_ij.norm()
+                    h_ij = self._pair_h(h_i, self.fluid.smoothing_length[j])
+                    if j != i and r < 2.0 * h_ij:
+                        grad_w = wendland_c2_derivative(r, h_ij) / r * r_ij
+                        rho_j, p_j = self.fluid.density[j], self.fluid.pressure[j]
+                        v_ij = v_i - self.fluid.velocity[j]
+                        term = pressure_term(p_i, rho_i, p_j, rho_j)
+                        v_sig = signal_velocity(
+                            c_i, self.fluid.sound_speed[j], v_ij, r_ij, r, self.relative_signal
+                        )
+                        term += artificial_viscosity(
+                            self.alpha, v_sig, v_ij, r_ij, r, 0.5 * (rho_i + rho_j)
+                        )
+                        if ti.static(self.use_tensile):
+                            tensile_j = tensile_coefficient(p_j, rho_j, self.tensile_coefficient)
+                            if tensile_i + tensile_j > 0.0:
+                                w_ratio = wendland_c2(r, h_ij) / wendland_c2(
+                                    self.particle_spacing, h_ij
+                                )
+                                term += tensile_term(
+                                    tensile_i, tensile_j, w_ratio, self.tensile_exponent
+                                )
+                        acc -= self.fluid.mass[j] * term * grad_w
+                first_b, end_b = self.boundary_grid.row_range(cell, dz)
+                for b in range(first_b, end_b):
+                    r_ib = x_i - self.boundary.position[b]
+                    r = r_ib.norm()
+                    if r < 2.0 * h_i:
+                        acc += boundary_force(
+                            r_ib,
+                            r,
+                            h_i,
+                            self.stiffness_over_beta,
+                            self.boundary_w0,
+                            self.fluid.mass[i],
+                            self.boundary_mass,
+                            self.boundary_spacing,
+                            self.force_form,
+                        )
+                        if ti.static(self.use_boundary_viscosity):
+                            grad_w = wendland_c2_derivative(r, h_i) / r * r_ib
+                            visc = artificial_viscosity(self.alpha, c_i, v_i, r_ib, r, rho_i)
+                            acc -= self.boundary_mass * visc * grad_w
+            self.fluid.acceleration[i] = acc
+
+    @ti.kernel
+    def _density_rate_and_xsph(self):
+        # Continuity D_i and the XSPH sum xi_i, over fluid neighbours of both phases.
+        for i in range(self.n_fluid):
+            x_i, v_i, rho_i, h_i = (
+                self.fluid.position[i],
+                self.fluid.velocity[i],
+                self.fluid.density[i],
+                self.fluid.smoothing_length[i],
+            )
+            rate = 0.0
+            xsph = ti.Vector([0.0, 0.0])
+            cell = self.grid.cell_coordinates(x_i)
+            for dz in ti.static(range(-1, 2)):
+                first, end = self.grid.row_range(cell, dz)
+                for j in range(first, end):
+                    r_ij = x_i - self.fluid.position[j]
+                    r = r_ij.norm()
+                    h_ij = self._pair_h(h_i, self.fluid.smoothing_length[j])
+                    if j != i and r < 2.0 * h_ij:
+                        grad_w = wendland_c2_derivative(r, h_ij) / r * r_ij
+                        v_j = self.fluid.velocity[j]
+                        rate += density_rate(self.fluid.mass[j], v_i - v_j, grad_w)
+                        xsph += xsph_correction(
+                            self.fluid.mass[j],
+                            rho_i,
+                            self.fluid.density[j],
+                            v_i,
+                            v_j,
+                            wendland_c2(r, h_ij),
+                        )
+            self.fluid.density_rate[i] = rate
+            self.fluid.transport_velocity[i] = xsph  # the XSPH sum; made a velocity by _finish
+
+    @ti.kernel
+    def _shepard_reinitialise(self):
+        # Shepard filter over same-phase neighbours only, i included (SCHEME.md "Density
+        # re-initialisation"): rho_i = sum m_j W_ij / sum (m_j/rho_j) W_ij.
+        for i in range(self.n_fluid):
+            x_i, h_i, phase_i = (
+                self.fluid.position[i],
+                self.fluid.smoothing_length[i],
+                self.fluid.phase[i],
+            )
+            numerator, denominator = 0.0, 0.0
+            cell = self.grid.cell_coordinates(x_i)
+            for dz in ti.static(range(-1, 2)):
+                first, end = self.grid.row_range(cell, dz)
+                for j in range(first, end):
+                    r = (x_i - self.fluid.position[j]).norm()
+                    h_ij = self._pair_h(h_i, self.fluid.smoothing_length[j])
+                    if self.fluid.phase[j] == phase_i and r < 2.0 * h_ij:
+                        num, den = shepard_weights(
+                            self.fluid.mass[j], self.fluid.density[j], wendland_c2(r, h_ij)
+                        )
+                        numerator += num
+                        denominator += den
+            self.fluid.scratch_density[i] = numerator / denominator
+        for i in range(self.n_fluid):
+            self.fluid.density[i] = self.fluid.scratch_density[i]
+
+    @ti.kernel
+    def _compute_time_step(self) -> float:
+        # Courant condition dt = min h_i / (2 c_i), optionally with a force limit.
+        self._time_step_field[None] = 1.0e30
+        for i in range(self.n_fluid):
+            h_i = self.fluid.smoothing_length[i]
+            c_i = sound_speed(
+                self.fluid.density[i],
+                self.fluid.rest_density[i],
+                self.reference_pressure,
+                self.gamma,
+            )
+            dt = self.courant_factor * courant_time_step(h_i, c_i)
+            if ti.static(self.force_factor > 0.0):
+                dt = ti.min(
+                    dt, self.force_factor * force_time_step(h_i, self.fluid.acceleration[i].norm())
+                )
+            ti.atomic_min(self._time_step_field[None], dt)
+        return self._time_step_field[None]
+
+    @ti.kernel
+    def _half_drift(self, dt: float):
+        for i in range(self.n_fluid):
+            rho, rate = self.fluid.density[i], self.fluid.density_rate[i]
+            self.fluid.smoothing_length[i] = half_step_smoothing_length(
+                self.fluid.smoothing_length[i], dt, rate, rho
+            )
+            self.fluid.density[i] = rho + 0.5 * dt * rate
+            self.fluid.position[i] += 0.5 * dt * self.fluid.transport_velocity[i]
+
+    @ti.kernel
+    def _kick_and_drift(self, dt: float, damping: float):
+        # v^{n+1} = v^n + dt F^{n+1/2} (damped while settling); x += dt/2 v^{n+1}.
+        for i in range(self.n_fluid):
+            v = (self.fluid.velocity[i] + dt * self.fluid.acceleration[i]) * (1.0 - damping)
+            self.fluid.velocity[i] = v
+            self.fluid.position[i] += 0.5 * dt * v
+
+    @ti.kernel
+    def _finish(self, dt: float):
+        # XSPH shift, rho^{n+1} = rho^{n+1/2} + dt/2 D^{n+1}, h^{n+1}; store v^ = v + eps xi.
+        for i in range(self.n_fluid):
+            xsph = self.xsph_eps * self.fluid.transport_velocity[i]
+            self.fluid.position[i] += 0.5 * dt * xsph
+            rho_new = self.fluid.density[i] + 0.5 * dt * self.fluid.density_rate[i]
+            self.fluid.density[i] = rho_new
+            self.fluid.smoothing_length[i] = full_step_smoothing_length(
+                self.fluid.smoothing_length[i], dt, self.fluid.density_rate[i], rho_new
+            )
+            self.fluid.transport_velocity[i] = self.fluid.velocity[i] + xsph
+
+    @ti.kernel
+    def _set_transport_velocity(self):
+        for i in range(self.n_fluid):
+            self.fluid.transport_velocity[i] = (
+                self.fluid.velocity[i] + self.xsph_eps * self.fluid.transport_velocity[i]
+            )
+
+    @ti.kernel
+    def _check_health(self):
+        self._nonfinite[None] = 0
+        self._outside[None] = 0
+        self._worst_density[None] = 0.0
+        self._largest_h[None] = 0.0
+        for i in range(self.n_fluid):
+            x, v, rho, h = (
+                self.fluid.position[i],
+                self.fluid.velocity[i],
+                self.fluid.density[i],
+                self.fluid.smoothing_length[i],
+            )
+            total = x.sum() + v.sum() + rho + h
+            if not (total == total and ti.abs(total) < 1.0e30):
+                ti.atomic_add(self._nonfinite[None], 1)
+            outside = x.x < self.walls.left or x.x > self.walls.right or x.y < self.walls.bed
+            if ti.static(self.has_lid):
+                outside = outside or x.y > self.lid_height
+            if outside:
+                ti.atomic_add(self._outside[None], 1)
+            ti.atomic_max(self._worst_density[None], ti.abs(rho / self.fluid.rest_density[i] - 1.0))
+            ti.atomic_max(self._largest_h[None], h)
+
+    # ------------------------------------------------------------- time loop
+    def time_step(self) -> float:
+        """The step the stability rules allow now, s."""
+        return float(self._compute_time_step())
+
+    def step(self, dt: float, damping: float = 0.0) -> None:
+        """Advance one midpoint step of ``dt`` seconds (``damping``: velocity share removed)."""
+        interval = self.config.scheme.shepard_interval
+        if interval and self.step_count > 0 and self.step_count % interval == 0:
+            self._shepard_reinitialise()
+        self._half_drift(dt)
+        self._sort_fluid()
+        self._update_pressure()
+        self._forces()
+        self._kick_and_drift(dt, damping)
+        self._sort_fluid()
+        self._density_rate_and_xsph()
+        self._finish(dt)
+        self.step_count += 1
+        if self.gate_removed:
+            self.time += dt
+
+    def _checked_time_step(self) -> float:
+        dt = self.time_step()
+        if not math.isfinite(dt) or dt <= 0.0:
+            raise SimulationError(f"time step collapsed to {dt!r} s at step {self.step_count}")
+        return dt
+
+    def settle(self, steps: int | None = None, callback=None, check_every: int = 200) -> None:
+        """Damped settling against the walls with the gate in place (SCHEME.md "Start-up").
+
+        ``callback(done, total)`` is called every ``check_every`` steps.
+        """
+        total = self.config.scheme.settle_steps if steps is None else steps
+        initial = self.config.scheme.settle_damping
+        for k in range(total):
+            self.step(self._checked_time_step(), settling_damping(k, total, initial))
+            if (k + 1) % check_every == 0 or k + 1 == total:
+                self.check_health()
+                if callback is not None:
+                    callback(k + 1, total)
+
+    def remove_gate(self) -> None:
+        """Remove the gate particles and start the clock (``t = 0``)."""
+        keep = ~self.state.boundary_is_gate
+        self._load_boundary(self.state.boundary_position[keep])
+        self.gate_removed = True
+        self.time = 0.0
+
+    def advance_to(self, target_time: float, check_every: int = 200) -> int:
+        """Step until ``time == target_time`` exactly (the last step is shortened), s.
+
+        Returns the number of steps taken. Raises :class:`SimulationError` if the
+        run goes unstable.
+        """
+        if not self.gate_removed and self.state.boundary_is_gate.any():
+            raise RuntimeError("remove_gate() before advancing the clock")
+        taken = 0
+        while self.time < target_time - 1e-12 * max(1.0, target_time):
+            dt = min(self._checked_time_step(), target_time - self.time)
+            self.step(dt)
+            taken += 1
+            if taken % check_every == 0:
+                self.check_health()
+        self.time = target_time
+        self.check_health()
+        return taken
+
+    def check_health(self) -> None:
+        """Raise :class:`SimulationError` on NaN/inf, particles out of the tank, a density
+        outside the window ``|rho/rho0 - 1| <= max_density_deviation`` or a smoothing
+        length beyond the neighbour cells."""
+        self._check_health()
+        where = f"at step {self.step_count}, t = {self.time:.4f} s"
+        if self._nonfinite[None] > 0:
+            raise SimulationError(f"{self._nonfinite[None]} particle(s) with NaN/inf state {where}")
+        if self._outside[None] > 0:
+            raise SimulationError(f"{self._outside[None]} particle(s) left the tank {where}")
+        worst = float(self._worst_density[None])
+        if worst > self.max_density_deviation:
+            raise SimulationError(
+                f"density deviates {100 * worst:.1f} % from rest (window "
+                f"{100 * self.max_density_deviation:.0f} %) {where}"
+            )
+        if float(self._largest_h[None]) > self.max_smoothing_length:
+            raise SimulationError(
+                f"smoothing length grew past {SMOOTHING_LENGTH_HEADROOM} h0 {where}"
+            )
+
+    # ---------------------------------------------------------------- output
+    def snapshot(self) -> Snapshot:
+        """Current particle state as numpy arrays (initial particle order)."""
+        self._update_pressure()
+        arrays = self.fluid.to_numpy(
+            ("position", "velocity", "density", "rest_density", "pressure", "mass")
+        )
+        phase = self.fluid.to_numpy(("phase",))["phase"]
+        boundary = self.boundary.position.to_numpy()[: self.boundary.n].astype(float)
+        return Snapshot(
+            time=self.time,
+            x=arrays["position"][:, 0].astype(float),
+            z=arrays["position"][:, 1].astype(float),
+            u=arrays["velocity"][:, 0].astype(float),
+            w=arrays["velocity"][:, 1].astype(float),
+            density=arrays["density"].astype(float),
+            rest_density=arrays["rest_density"].astype(float),
+            pressure=arrays["pressure"].astype(float),
+            mass=arrays["mass"].astype(float),
+            phase=phase.astype(np.int8),
+            boundary_x=boundary[:, 0],
+            boundary_z=boundary[:, 1],
+        )
+
+    @property
+    def n_boundary(self) -> int:
+        """Boundary particles now active (the gate included until removed)."""
+        return self.boundary.n
+
+
+__all__ = ["Phase", "SimulationError", "Snapshot", "Solver"]

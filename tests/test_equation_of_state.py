@@ -1,0 +1,54 @@
+"""Tait EOS: round trip, one reference pressure, per-phase sound speeds."""
+
+import numpy as np
+import pytest
+import taichi as ti
+
+from taichi_sph import runtime
+from taichi_sph.config import RuntimeConfig
+from taichi_sph.equation_of_state import (
+    density_from_pressure_np,
+    pressure,
+    pressure_np,
+    reference_pressure,
+    sound_speed,
+    sound_speed_np,
+)
+
+GAMMA = 7.0
+C0 = 10 * np.sqrt(2 * 9.81 * 0.2)
+B = reference_pressure(1000.0, C0, GAMMA)
+
+
+def test_round_trip():
+    rest = np.array([910.0, 1000.0])
+    p = np.linspace(-500.0, 5000.0, 23)[:, None]
+    rho = density_from_pressure_np(p, rest, B, GAMMA)
+    np.testing.assert_allclose(pressure_np(rho, rest, B, GAMMA), p * np.ones(2), atol=1e-8)
+
+
+def test_each_phase_is_unstressed_at_its_own_rest_density():
+    np.testing.assert_array_equal(pressure_np(np.array([910.0, 1000.0]), np.array([910.0, 1000.0]),
+                                              B, GAMMA), [0.0, 0.0])
+
+
+def test_per_phase_sound_speeds_share_one_reference_pressure():
+    # c0_k = sqrt(gamma B / rho0_k): the dense phase has c0 = 10 v_max exactly,
+    # the light one is faster by sqrt(rho_dense / rho_light).
+    c = sound_speed_np(np.array([910.0, 1000.0]), np.array([910.0, 1000.0]), B, GAMMA)
+    assert c[1] == pytest.approx(C0, rel=1e-12)
+    assert c[0] == pytest.approx(C0 * np.sqrt(1000.0 / 910.0), rel=1e-12)
+
+
+def test_taichi_twins():
+    runtime.init(RuntimeConfig(precision="f64"))
+    out = ti.field(ti.f64, 2)
+
+    @ti.kernel
+    def evaluate(rho: ti.f64, rest: ti.f64):
+        out[0] = pressure(rho, rest, B, GAMMA)
+        out[1] = sound_speed(rho, rest, B, GAMMA)
+
+    evaluate(1003.0, 1000.0)
+    assert out[0] == pytest.approx(pressure_np(1003.0, 1000.0, B, GAMMA), rel=1e-12)
+    assert out[1] == pytest.approx(sound_speed_np(1003.0, 1000.0, B, GAMMA), rel=1e-12)

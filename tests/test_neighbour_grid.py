@@ -1,0 +1,83 @@
+"""The cell grid finds exactly the brute-force neighbours, before and after reordering."""
+
+import numpy as np
+import taichi as ti
+
+from taichi_sph import runtime
+from taichi_sph.config import RuntimeConfig
+from taichi_sph.neighbour_grid import NeighbourGrid
+
+RADIUS = 0.03
+
+
+def brute_force(points: np.ndarray) -> list[set[int]]:
+    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
+    return [set(np.flatnonzero((row < RADIUS) & (np.arange(len(row)) != i))) for i, row in
+            enumerate(d)]
+
+
+def test_grid_equals_brute_force_on_random_particles():
+    runtime.init(RuntimeConfig(precision="f64"))
+    rng = np.random.default_rng(7)
+    n = 600
+    points = rng.uniform([-0.05, -0.02], [0.35, 0.13], size=(n, 2))
+    points[:40] = points[0] + rng.normal(scale=0.002, size=(40, 2))  # a dense clump
+    position = ti.Vector.field(2, ti.f64, n)
+    ids = ti.field(ti.i32, n)
+    position.from_numpy(points)
+    ids.from_numpy(np.arange(n, dtype=np.int32))
+    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), RADIUS, n)
+    max_neighbours = 128
+    found = ti.field(ti.i32, (n, max_neighbours))
+    count = ti.field(ti.i32, n)
+
+    @ti.kernel
+    def gather(indirect: ti.i32):
+        for i in range(n):
+            count[i] = 0
+            cell = grid.cell_coordinates(position[i])
+            for dz in ti.static(range(-1, 2)):
+                first, end = grid.row_range(cell, dz)
+                for k in range(first, end):
+                    j = k
+                    if indirect:
+                        j = grid.order[k]
+                    if j != i and (position[i] - position[j]).norm() < RADIUS:
+                        found[ids[i], count[i]] = ids[j]
+                        count[i] += 1
+
+    @ti.kernel
+    def reorder():
+        for k in range(n):
+            scratch_p[k] = position[grid.order[k]]
+            scratch_i[k] = ids[grid.order[k]]
+        for k in range(n):
+            position[k] = scratch_p[k]
+            ids[k] = scratch_i[k]
+
+    scratch_p = ti.Vector.field(2, ti.f64, n)
+    scratch_i = ti.field(ti.i32, n)
+    expected = brute_force(points)
+    assert max(len(s) for s in expected) < max_neighbours
+
+    grid.sort(position, n)
+    gather(1)
+    neighbours = found.to_numpy()
+    counts = count.to_numpy()
+    ordered_ids = ids.to_numpy()
+    got = {int(ordered_ids[i]): set(neighbours[int(ordered_ids[i]), : counts[i]]) for i in range(n)}
+    assert [got[i] for i in range(n)] == expected
+
+    reorder()
+    grid.sort(position, n)
+    assert np.array_equal(grid.order.to_numpy(), np.arange(n)), "sorted input stays in place"
+    gather(0)
+    neighbours = found.to_numpy()
+    counts = count.to_numpy()
+    ordered_ids = ids.to_numpy()
+    got = {int(ordered_ids[i]): set(neighbours[int(ordered_ids[i]), : counts[i]]) for i in range(n)}
+    assert [got[i] for i in range(n)] == expected
+    # after reordering, every cell's particles are contiguous and in cell order
+    cells = np.floor((position.to_numpy() - (-0.06, -0.03)) / RADIUS)
+    flat = cells[:, 1] * grid.nx + cells[:, 0]
+    assert np.all(np.diff(flat) >= 0)
