@@ -50,10 +50,14 @@ class Progress:
         share = done / total if total else 1.0
         rate = (steps - self.stage_steps) / elapsed if elapsed > 0 else 0.0
         eta = elapsed * (1 - share) / share if share > 0 else float("nan")
-        what = f"step {int(done)}/{int(total)}" if stage == "settling" else (
-            f"t* {done:.2f}/{total:.2f}"
+        what = (
+            f"step {int(done)}/{int(total)}"
+            if stage == "settling"
+            else (f"t* {done:.2f}/{total:.2f}")
         )
-        line = f"{stage:>8}: {what}  {rate:7.1f} steps/s  elapsed {elapsed:6.1f} s  ETA {eta:6.1f} s"
+        line = (
+            f"{stage:>8}: {what}  {rate:7.1f} steps/s  elapsed {elapsed:6.1f} s  ETA {eta:6.1f} s"
+        )
         if self.tty:
             filled = int(30 * share)
             self.stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {line}")
@@ -71,7 +75,9 @@ def _floats(text: str) -> tuple[float, ...]:
     try:
         return tuple(float(v) for v in text.split(",") if v.strip())
     except ValueError as error:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from error
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated numbers, got {text!r}"
+        ) from error
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -82,29 +88,62 @@ def build_parser() -> argparse.ArgumentParser:
     run = commands.add_parser("run", help="run one case and write a netCDF result file")
     defaults_case, defaults_scheme, defaults_out = CaseConfig(), SchemeConfig(), OutputConfig()
     run.add_argument("case", choices=CASES, help="lock-exchange, static (Fig. 11) or tank")
-    run.add_argument("--density-light", type=float, default=defaults_case.density_light,
-                     help="light fluid rest density rho1, kg m-3 (default %(default)s)")
-    run.add_argument("--density-heavy", type=float, default=defaults_case.density_heavy,
-                     help="heavy fluid rest density rho2, kg m-3 (default %(default)s)")
-    run.add_argument("--nx", type=int, default=defaults_case.nx,
-                     help="particles along the 2 m tank; nz = nx/10 (default %(default)s)")
-    run.add_argument("--depth-ratio", type=float, default=defaults_case.depth_ratio,
-                     help="D/H of the heavy fluid in the lock, in (0, 1] (default 1)")
+    run.add_argument(
+        "--density-light",
+        type=float,
+        default=defaults_case.density_light,
+        help="light fluid rest density rho1, kg m-3 (default %(default)s)",
+    )
+    run.add_argument(
+        "--density-heavy",
+        type=float,
+        default=defaults_case.density_heavy,
+        help="heavy fluid rest density rho2, kg m-3 (default %(default)s)",
+    )
+    run.add_argument(
+        "--nx",
+        type=int,
+        default=defaults_case.nx,
+        help="particles along the 2 m tank; nz = nx/10 (default %(default)s)",
+    )
+    run.add_argument(
+        "--depth-ratio",
+        type=float,
+        default=defaults_case.depth_ratio,
+        help="D/H of the heavy fluid in the lock, in (0, 1] (default 1)",
+    )
     run.add_argument("--free-surface", action="store_true", help="no lid: a free surface")
-    run.add_argument("--t-star-end", type=float, default=defaults_out.t_star_end,
-                     help="last output time in t* = t sqrt(g'/H) (default %(default)s)")
-    run.add_argument("--output-interval", type=float, default=defaults_out.output_interval,
-                     help="output spacing in t* (default %(default)s)")
-    run.add_argument("--snapshots", type=_floats, default=defaults_out.snapshot_t_star,
-                     help="comma-separated t* of particle snapshots (default 0,2.55,4.95,5.7)")
-    run.add_argument("--settle-steps", type=int, default=defaults_scheme.settle_steps,
-                     help="damped settling steps before gate removal (default %(default)s)")
+    run.add_argument(
+        "--t-star-end",
+        type=float,
+        default=defaults_out.t_star_end,
+        help="last output time in t* = t sqrt(g'/H) (default %(default)s)",
+    )
+    run.add_argument(
+        "--output-interval",
+        type=float,
+        default=defaults_out.output_interval,
+        help="output spacing in t* (default %(default)s)",
+    )
+    run.add_argument(
+        "--snapshots",
+        type=_floats,
+        default=defaults_out.snapshot_t_star,
+        help="comma-separated t* of particle snapshots (default 0,2.55,4.95,5.7)",
+    )
+    run.add_argument(
+        "--settle-steps",
+        type=int,
+        default=defaults_scheme.settle_steps,
+        help="damped settling steps before gate removal (default %(default)s)",
+    )
     run.add_argument("--scheme", choices=("paper",), default="paper", help="scheme preset")
     run.add_argument("--arch", choices=ARCHES, default="cpu")
     run.add_argument("--precision", choices=PRECISIONS, default="f32")
     run.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
-    run.add_argument("--out", type=Path, default=Path("results/run.nc"),
-                     help="result file (default %(default)s)")
+    run.add_argument(
+        "--out", type=Path, default=Path("results/run.nc"), help="result file (default %(default)s)"
+    )
     run.add_argument("--quiet", action="store_true", help="no progress output")
     return parser
 

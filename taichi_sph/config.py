@@ -180,7 +180,12 @@ class SchemeConfig:
         Add ``- m_b Pi_ib grad W_ib`` on walls (off: frictionless bed) *(choice)*.
     wall_gap:
         Distance from each outer wall line to the nearest particle row at start,
-        in units of ``dp`` (the paper's lattice: 0.5) *(choice, calibrated)*.
+        in units of ``dp`` *(choice, calibrated: 1.75)*. The paper's lattice
+        starts 0.5 dp from the walls; with this wall force that squeezes a
+        closed tank until its pressure is about 5 rho g H everywhere, lets
+        particles leak through the bed at 100 x 10, and slows the current to
+        Fr = 0.07; at 1.75 dp the settled tank is hydrostatic (bed pressure
+        1.0 rho g H). Measurements: ``docs/wall-calibration.md``.
     xsph_eps:
         XSPH coefficient ``eps`` (0.5).
     shepard_interval:
@@ -215,7 +220,7 @@ class SchemeConfig:
     boundary_kernel_normalisation: str = "unit-integral"
     boundary_force_form: str = "inverse-distance"
     boundary_viscosity: bool = False
-    wall_gap: float = 0.5
+    wall_gap: float = 1.75
     xsph_eps: float = 0.5
     shepard_interval: int = 40
     courant_factor: float = 1.0

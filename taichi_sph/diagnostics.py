@@ -199,7 +199,11 @@ def front_speed(time: np.ndarray, front: np.ndarray, tank_depth: float) -> float
 
 
 def interface_departure(
-    x: np.ndarray, z: np.ndarray, volume: np.ndarray, dense: np.ndarray, interface: float,
+    x: np.ndarray,
+    z: np.ndarray,
+    volume: np.ndarray,
+    dense: np.ndarray,
+    interface: float,
     x_edges: np.ndarray,
 ) -> tuple[float, float]:
     """Static two-layer test: RMS departure of the dense-layer thickness from the

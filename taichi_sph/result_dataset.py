@@ -22,49 +22,84 @@ VARIABLES: dict[str, dict[str, str]] = {
     "time": {"long_name": "time since gate removal", "units": "s"},
     "current": {"long_name": "gravity current (dense: along the bed; light: along the top)"},
     "x": {"long_name": "horizontal position of profile cell centre", "units": "m"},
-    "z": {"long_name": "height of profile cell centre above the bed", "units": "m",
-          "positive": "up"},
+    "z": {
+        "long_name": "height of profile cell centre above the bed",
+        "units": "m",
+        "positive": "up",
+    },
     "snapshot": {"long_name": "t* of stored particle states", "units": "1"},
     "particle": {"long_name": "particle index within a snapshot", "units": "1"},
-    "front_position": {"long_name": "distance of the current's nose from the gate",
-                       "units": "m", "comment": FRONT_COMMENT},
-    "current_depth": {"long_name": "mean thickness of the current behind its head",
-                      "units": "m", "comment": DEPTH_COMMENT},
-    "interface_height": {"long_name": "thickness of the dense layer in each column",
-                         "units": "m",
-                         "comment": "dense-particle volume (m/rho) per column width"},
-    "pressure": {"long_name": "mean particle pressure in each profile cell", "units": "Pa",
-                 "comment": "NaN where a cell holds no fluid particle"},
-    "dense_fraction": {"long_name": "dense share of fluid volume in each profile cell",
-                       "units": "1"},
-    "bed_pressure": {"long_name": "pressure on the bed", "units": "Pa",
-                     "comment": "mean of p + rho g z over particles within 2 spacings of "
-                                "the bed"},
-    "kinetic_energy": {"long_name": "kinetic energy of the fluid per unit width",
-                       "units": "J m-1"},
-    "potential_energy": {"long_name": "potential energy of the fluid above the bed per unit "
-                                      "width", "units": "J m-1"},
-    "interface_rms_departure": {"long_name": "RMS departure of the dense-layer thickness "
-                                             "from its initial value", "units": "m"},
-    "crossed_fraction": {"long_name": "share of fluid particles on the other phase's side of "
-                                      "the initial interface", "units": "1",
-                         "comment": "static case: interface at half depth; lock: z = D"},
-    "front_speed": {"long_name": "fitted front speed", "units": "m s-1",
-                    "comment": SPEED_COMMENT},
+    "front_position": {
+        "long_name": "distance of the current's nose from the gate",
+        "units": "m",
+        "comment": FRONT_COMMENT,
+    },
+    "current_depth": {
+        "long_name": "mean thickness of the current behind its head",
+        "units": "m",
+        "comment": DEPTH_COMMENT,
+    },
+    "interface_height": {
+        "long_name": "thickness of the dense layer in each column",
+        "units": "m",
+        "comment": "dense-particle volume (m/rho) per column width",
+    },
+    "pressure": {
+        "long_name": "mean particle pressure in each profile cell",
+        "units": "Pa",
+        "comment": "NaN where a cell holds no fluid particle",
+    },
+    "dense_fraction": {
+        "long_name": "dense share of fluid volume in each profile cell",
+        "units": "1",
+    },
+    "bed_pressure": {
+        "long_name": "pressure on the bed",
+        "units": "Pa",
+        "comment": "mean of p + rho g z over particles within 2 spacings of the bed",
+    },
+    "kinetic_energy": {"long_name": "kinetic energy of the fluid per unit width", "units": "J m-1"},
+    "potential_energy": {
+        "long_name": "potential energy of the fluid above the bed per unit width",
+        "units": "J m-1",
+    },
+    "interface_rms_departure": {
+        "long_name": "RMS departure of the dense-layer thickness from its initial value",
+        "units": "m",
+    },
+    "crossed_fraction": {
+        "long_name": "share of fluid particles on the other phase's side of the initial interface",
+        "units": "1",
+        "comment": "static case: interface at half depth; lock: z = D",
+    },
+    "front_speed": {"long_name": "fitted front speed", "units": "m s-1", "comment": SPEED_COMMENT},
     "froude_number": {"long_name": "Froude number front_speed / sqrt(g' H)", "units": "1"},
-    "froude_number_lock_depth": {"long_name": "Froude number front_speed / sqrt(g' D)",
-                                 "units": "1"},
+    "froude_number_lock_depth": {
+        "long_name": "Froude number front_speed / sqrt(g' D)",
+        "units": "1",
+    },
     "particle_x": {"long_name": "particle horizontal position", "units": "m"},
     "particle_z": {"long_name": "particle height", "units": "m"},
-    "particle_phase": {"long_name": "particle kind", "units": "1",
-                       "flag_values": "0 1 2", "flag_meanings": "light dense boundary"},
+    "particle_phase": {
+        "long_name": "particle kind",
+        "units": "1",
+        "flag_values": "0 1 2",
+        "flag_meanings": "light dense boundary",
+    },
     "particle_pressure": {"long_name": "particle pressure", "units": "Pa"},
     "particle_speed": {"long_name": "particle speed", "units": "m s-1"},
     "particle_density": {"long_name": "particle density", "units": "kg m-3"},
 }
 
-BIG_FIELDS = ("pressure", "dense_fraction", "particle_x", "particle_z", "particle_pressure",
-              "particle_speed", "particle_density")
+BIG_FIELDS = (
+    "pressure",
+    "dense_fraction",
+    "particle_x",
+    "particle_z",
+    "particle_pressure",
+    "particle_speed",
+    "particle_density",
+)
 
 
 @dataclass
@@ -105,8 +140,12 @@ def git_commit() -> str:
     """Commit of the package's checkout, or ``"unknown"``."""
     try:
         out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
-            text=True, timeout=5, check=True,
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(__file__).parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
         )
         return out.stdout.strip()
     except (OSError, subprocess.SubprocessError):
@@ -155,8 +194,12 @@ def config_attributes(config: SimulationConfig, derived: dict[str, float]) -> di
 
 
 def build_run_dataset(
-    config: SimulationConfig, record: RunRecord, attrs: dict, front_speed: np.ndarray,
-    time_scale: float, reduced_gravity: float,
+    config: SimulationConfig,
+    record: RunRecord,
+    attrs: dict,
+    front_speed: np.ndarray,
+    time_scale: float,
+    reduced_gravity: float,
 ) -> xr.Dataset:
     """The DATASET.md "One run" dataset from a run's record (missing outputs are NaN)."""
     n_t = len(record.t_star)
@@ -171,20 +214,29 @@ def build_run_dataset(
         "bed_pressure": (("t_star", "x"), _padded(record.bed_pressure, (nx,), n_t)),
         "kinetic_energy": (("t_star",), _padded(record.kinetic_energy, (), n_t)),
         "potential_energy": (("t_star",), _padded(record.potential_energy, (), n_t)),
-        "interface_rms_departure": (("t_star",), _padded(record.interface_rms_departure, (),
-                                                         n_t)),
+        "interface_rms_departure": (("t_star",), _padded(record.interface_rms_departure, (), n_t)),
         "crossed_fraction": (("t_star",), _padded(record.crossed_fraction, (), n_t)),
         "front_speed": (("current",), front_speed),
-        "froude_number": (("current",), front_speed / np.sqrt(reduced_gravity
-                                                              * config.case.tank_depth)),
-        "froude_number_lock_depth": (("current",), front_speed / np.sqrt(
-            reduced_gravity * config.case.lock_depth)),
+        "froude_number": (
+            ("current",),
+            front_speed / np.sqrt(reduced_gravity * config.case.tank_depth),
+        ),
+        "froude_number_lock_depth": (
+            ("current",),
+            front_speed / np.sqrt(reduced_gravity * config.case.lock_depth),
+        ),
     }
     snapshot_times = np.asarray(record.snapshot_t_star, dtype=float)
     if snapshot_times.size:
         n_particles = max((len(s["particle_x"]) for s in record.snapshots.values()), default=0)
-        for name in ("particle_x", "particle_z", "particle_phase", "particle_pressure",
-                     "particle_speed", "particle_density"):
+        for name in (
+            "particle_x",
+            "particle_z",
+            "particle_phase",
+            "particle_pressure",
+            "particle_speed",
+            "particle_density",
+        ):
             if name == "particle_phase":
                 values = np.full((snapshot_times.size, n_particles), -1, dtype=np.int8)
             else:

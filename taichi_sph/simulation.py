@@ -63,8 +63,11 @@ def initial_interface(config: SimulationConfig) -> float:
 
 
 def record_output(
-    record: RunRecord, snap: Snapshot, config: SimulationConfig,
-    x_edges: np.ndarray, z_edges: np.ndarray,
+    record: RunRecord,
+    snap: Snapshot,
+    config: SimulationConfig,
+    x_edges: np.ndarray,
+    z_edges: np.ndarray,
 ) -> None:
     """Append the diagnostics of one snapshot to ``record``."""
     geometry = geometry_of(config)
@@ -142,7 +145,8 @@ def run(config: SimulationConfig, progress: ProgressCallback | None = None) -> R
     status = "completed"
     try:
         solver.settle(
-            callback=None if progress is None
+            callback=None
+            if progress is None
             else lambda done, total: progress("settling", done, total, solver.step_count)
         )
         solver.remove_gate()
@@ -158,9 +162,7 @@ def run(config: SimulationConfig, progress: ProgressCallback | None = None) -> R
         status = f"failed: {error.reason}"
     times = np.asarray(output_times[: record.recorded]) * time_scale
     fronts = np.asarray(record.front_position).reshape(-1, 2)
-    speeds = np.array(
-        [diag.front_speed(times, fronts[:, k], case.tank_depth) for k in range(2)]
-    )
+    speeds = np.array([diag.front_speed(times, fronts[:, k], case.tank_depth) for k in range(2)])
     wall = wallclock.perf_counter() - start
     reduced_gravity = case.reduced_gravity if case.name != "tank" else case.gravity
     derived = {

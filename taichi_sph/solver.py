@@ -26,6 +26,7 @@ import taichi as ti
 
 from . import runtime
 from .config import SimulationConfig
+from .equation_of_state import pressure, sound_speed
 from .initial_conditions import InitialState, Phase, Walls, build_initial_state
 from .momentum import (
     artificial_viscosity,
@@ -48,7 +49,6 @@ from .time_integration import (
     settling_damping,
 )
 from .wall_boundary import FORCE_FORMS, boundary_force
-from .equation_of_state import pressure, sound_speed
 
 SMOOTHING_LENGTH_HEADROOM = 1.15
 """Neighbour cells are ``2 h0 * headroom`` wide; a run fails if any ``h`` grows past it."""
@@ -187,7 +187,7 @@ class Solver:
     @ti.func
     def _pair_h(self, h_i, h_j):
         h = 0.0
-        if ti.static(self.mean_pair_h):
+        if ti.static(self.mean_pair_h):  # noqa: SIM108 (a compile-time branch)
             h = 0.5 * (h_i + h_j)
         else:
             h = ti.max(h_i, h_j)

@@ -2,7 +2,6 @@
 
 import dataclasses
 
-
 from taichi_sph.config import CaseConfig, OutputConfig, SchemeConfig, SimulationConfig
 
 
@@ -14,8 +13,6 @@ def small_config(**sections) -> SimulationConfig:
         output=OutputConfig(t_star_end=1.0, output_interval=0.1, snapshot_t_star=(0.0,)),
     )
     return base.replace(**sections)
-
-
 
 
 def narrow_tank(nx: int = 40, **scheme) -> SimulationConfig:

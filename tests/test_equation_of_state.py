@@ -28,8 +28,9 @@ def test_round_trip():
 
 
 def test_each_phase_is_unstressed_at_its_own_rest_density():
-    np.testing.assert_array_equal(pressure_np(np.array([910.0, 1000.0]), np.array([910.0, 1000.0]),
-                                              B, GAMMA), [0.0, 0.0])
+    np.testing.assert_array_equal(
+        pressure_np(np.array([910.0, 1000.0]), np.array([910.0, 1000.0]), B, GAMMA), [0.0, 0.0]
+    )
 
 
 def test_per_phase_sound_speeds_share_one_reference_pressure():

@@ -12,8 +12,9 @@ RADIUS = 0.03
 
 def brute_force(points: np.ndarray) -> list[set[int]]:
     d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)
-    return [set(np.flatnonzero((row < RADIUS) & (np.arange(len(row)) != i))) for i, row in
-            enumerate(d)]
+    return [
+        set(np.flatnonzero((row < RADIUS) & (np.arange(len(row)) != i))) for i, row in enumerate(d)
+    ]
 
 
 def test_grid_equals_brute_force_on_random_particles():

@@ -75,7 +75,7 @@ def test_shepard_smooths_noise():
     before = solver.snapshot().density
     solver._shepard_reinitialise()
     after = solver.snapshot().density
-    interior = (np.abs(solver.snapshot().x - 0.3) < 0.2)
+    interior = np.abs(solver.snapshot().x - 0.3) < 0.2
     assert np.std(after[interior] / solver.snapshot().rest_density[interior]) < 0.5 * np.std(
         before[interior] / solver.snapshot().rest_density[interior]
     )

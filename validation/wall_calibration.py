@@ -36,7 +36,12 @@ def measure(case: CaseConfig, scheme: SchemeConfig, free_steps: int) -> dict:
         for _ in range(free_steps // 100):
             solver.advance_to(solver.time + 100 * solver.time_step())
             snap = solver.snapshot()
-            gaps = [snap.z - walls.bed, walls.lid - snap.z, snap.x - walls.left, walls.right - snap.x]
+            gaps = [
+                snap.z - walls.bed,
+                walls.lid - snap.z,
+                snap.x - walls.left,
+                walls.right - snap.x,
+            ]
             min_gap = min(min_gap, min(float(v.min()) for v in gaps))
             speed = np.hypot(snap.u, snap.w)
             max_speed = max(max_speed, float(speed.max()))
@@ -73,8 +78,9 @@ def main() -> None:
     args = parser.parse_args()
     case = CaseConfig(name="tank", nx=args.nx)
     print(
-        f"{'form':>7} {'normalisation':>14} {'K/gH':>5} {'gap':>4} | {'compr.%':>7} {'p_bed/rgH':>9} "
-        f"{'dp/dz/rg':>8} {'bed gap':>7} {'lid gap':>7} {'min gap':>7} {'max |v|':>8} {'rms |v|':>8} | status"
+        f"{'form':>7} {'normalisation':>14} {'K/gH':>5} {'gap':>4} | {'compr.%':>7} "
+        f"{'p_bed/rgH':>9} {'dp/dz/rg':>8} {'bed gap':>7} {'lid gap':>7} {'min gap':>7} "
+        f"{'max |v|':>8} {'rms |v|':>8} | status"
     )
     for form, norm, k, gap in itertools.product(
         args.forms.split(","),
@@ -93,7 +99,8 @@ def main() -> None:
         print(
             f"{form[:7]:>7} {norm:>14} {k:5.1f} {gap:4.2f} | {100 * r['compression']:7.3f} "
             f"{r['bed_pressure_ratio']:9.3f} {r['gradient_ratio']:8.3f} {r['bed_gap']:7.2f} "
-            f"{r['lid_gap']:7.2f} {r['min_gap_free']:7.2f} {r['max_speed_free']:8.4f} {r['rms_speed_free']:8.4f} | "
+            f"{r['lid_gap']:7.2f} {r['min_gap_free']:7.2f} {r['max_speed_free']:8.4f} "
+            f"{r['rms_speed_free']:8.4f} | "
             f"{r['status']}",
             flush=True,
         )

@@ -1,6 +1,6 @@
 """Wall settings tried on the lock exchange itself (s = 0.91, full depth).
 
-    python validation/wall_lock_exchange.py --nx 200 --settle 3000 --t-star-end 6
+python validation/wall_lock_exchange.py --nx 200 --settle 3000 --t-star-end 6
 """
 
 import argparse

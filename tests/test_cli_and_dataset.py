@@ -1,0 +1,156 @@
+"""The run command: bad input gets one line and exit code 2; the result file follows
+DATASET.md; a run that goes unstable is recorded as failed."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from taichi_sph.cli import main
+from taichi_sph.result_dataset import read_config, write_dataset
+from taichi_sph.simulation import run
+
+from .helpers import small_config
+
+BAD_ARGUMENTS = {
+    "light not below heavy": ["--density-light", "1000", "--density-heavy", "1000"],
+    "light above heavy": ["--density-light", "1100"],
+    "negative density": ["--density-light", "-5"],
+    "zero density": ["--density-heavy", "0"],
+    "nx below minimum": ["--nx", "10"],
+    "nx not giving whole rows": ["--nx", "105"],
+    "depth ratio zero": ["--depth-ratio", "0"],
+    "depth ratio above one": ["--depth-ratio", "1.2"],
+    "negative end time": ["--t-star-end", "-1"],
+    "zero end time": ["--t-star-end", "0"],
+    "negative snapshot": ["--snapshots", "-1"],
+    "unwritable output": ["--out", "/proc/forbidden/run.nc"],
+    "output is a directory": ["--out", "/tmp"],
+}
+
+
+@pytest.mark.parametrize("label", BAD_ARGUMENTS)
+def test_bad_input_is_one_line_and_exit_2(label, capsys, tmp_path):
+    args = ["run", "lock-exchange", "--quiet"] + BAD_ARGUMENTS[label]
+    if "--out" not in args:
+        args += ["--out", str(tmp_path / "never.nc")]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("taichi-sph: error:"), err
+    assert not (tmp_path / "never.nc").exists()
+
+
+def test_unknown_arch_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["run", "lock-exchange", "--arch", "tpu"])
+    assert exit_info.value.code == 2
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_console_script_prints_no_traceback():
+    out = subprocess.run(
+        [sys.executable, "-m", "taichi_sph.cli", "run", "lock-exchange", "--nx", "10"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 2
+    assert "Traceback" not in out.stderr
+    assert "nx must be at least" in out.stderr
+
+
+@pytest.fixture(scope="module")
+def tiny_run():
+    config = small_config(
+        case={"nx": 40},
+        scheme={"settle_steps": 40},
+        output={"t_star_end": 0.2, "output_interval": 0.1, "snapshot_t_star": (0.0, 0.2)},
+    )
+    return config, run(config)
+
+
+def test_dataset_follows_the_contract(tiny_run, tmp_path):
+    config, result = tiny_run
+    path = write_dataset(result.dataset, tmp_path / "run.nc")
+    assert not list(tmp_path.glob(".*tmp")), "temporary file left behind"
+    ds = xr.open_dataset(path)
+    for name in (
+        "front_position",
+        "current_depth",
+        "interface_height",
+        "pressure",
+        "dense_fraction",
+        "bed_pressure",
+        "kinetic_energy",
+        "potential_energy",
+        "front_speed",
+        "froude_number",
+        "particle_x",
+        "particle_z",
+        "particle_phase",
+        "particle_pressure",
+        "particle_speed",
+    ):
+        assert name in ds, name
+    for name, variable in ds.variables.items():
+        if name in ("current",):
+            continue
+        assert "long_name" in variable.attrs, name
+        assert "units" in variable.attrs, name
+    assert ds.pressure.dims == ("t_star", "z", "x")
+    assert ds.front_position.dims == ("current", "t_star")
+    assert list(ds.current.values) == ["dense", "light"]
+    assert ds.z.attrs["positive"] == "up"
+    for attr in (
+        "density_light",
+        "density_heavy",
+        "density_ratio",
+        "depth_ratio",
+        "tank_length",
+        "tank_depth",
+        "gravity",
+        "nx",
+        "nz",
+        "particle_spacing",
+        "smoothing_length",
+        "alpha",
+        "reference_pressure",
+        "sound_speed_factor",
+        "boundary_beta",
+        "xsph_eps",
+        "shepard_interval",
+        "settle_steps",
+        "scheme",
+        "arch",
+        "precision",
+        "package_version",
+        "git_commit",
+        "wall_time",
+        "steps",
+        "status",
+        "run_config_json",
+    ):
+        assert attr in ds.attrs, attr
+    assert ds.attrs["Conventions"] == "CF-1.10"
+    assert ds.attrs["status"] == "completed"
+    assert read_config(ds) == config
+    np.testing.assert_allclose(ds.t_star.values, [0.0, 0.1, 0.2])
+    phase = ds.particle_phase.sel(snapshot=0.0).values
+    assert set(np.unique(phase)) == {0, 1, 2}
+    assert ds.sizes["x"] == 200 and ds.sizes["z"] == 20
+
+
+def test_unstable_run_is_recorded_as_failed(tmp_path):
+    # A density window far below the settling compression makes the first health
+    # check fail: the run must stop, report why, and still produce a dataset.
+    config = small_config(
+        case={"nx": 40}, scheme={"settle_steps": 400, "max_density_deviation": 1e-6}
+    )
+    result = run(config)
+    assert result.status.startswith("failed: density deviates")
+    path = write_dataset(result.dataset, tmp_path / "failed.nc")
+    ds = xr.open_dataset(path)
+    assert ds.attrs["status"].startswith("failed:")
+    assert np.isnan(ds.front_position).all()

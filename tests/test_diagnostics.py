@@ -1,0 +1,102 @@
+"""Diagnostics on synthetic particle clouds with known answers (no Taichi)."""
+
+import numpy as np
+import pytest
+
+from taichi_sph import diagnostics as diag
+
+DP = 0.01
+GEOMETRY = diag.Geometry(
+    tank_length=2.0, tank_depth=0.2, lock_depth=0.2, particle_spacing=DP, gravity=9.81
+)
+
+
+def lattice(x_max: float = 2.0, z_max: float = 0.2):
+    x, z = np.meshgrid(np.arange(0.5 * DP, x_max, DP), np.arange(0.5 * DP, z_max, DP))
+    return x.ravel(), z.ravel()
+
+
+def test_fronts_and_depths_of_a_rectangular_current():
+    # Dense fluid fills the lock and a 0.30 m x 0.08 m slab right of the gate;
+    # light fluid fills a 0.25 m x 0.06 m slab along the lid inside the lock.
+    x, z = lattice()
+    volume = np.full(x.shape, DP * DP)
+    dense = (x < 1.0) | ((x < 1.3) & (z < 0.08))
+    dense &= ~((x > 0.75) & (x < 1.0) & (z > 0.14))
+    (front_d, front_l), (depth_d, depth_l) = diag.fronts_and_depths(x, volume, dense, GEOMETRY)
+    assert front_d == pytest.approx(0.30, abs=1e-9)
+    assert front_l == pytest.approx(0.25, abs=1e-9)
+    assert depth_d == pytest.approx(0.08, abs=1e-9)
+    assert depth_l == pytest.approx(0.06, abs=1e-9)
+
+
+def test_no_current_at_the_start():
+    x, z = lattice()
+    (front_d, front_l), depths = diag.fronts_and_depths(
+        x, np.full(x.shape, DP * DP), x < 1.0, GEOMETRY
+    )
+    assert (front_d, front_l) == (0.0, 0.0)
+    assert np.isnan(depths).all()
+
+
+def test_stray_particle_ahead_of_the_front_is_ignored():
+    x, z = lattice()
+    dense = (x < 1.0) | ((x < 1.2) & (z < 0.05)) | ((np.abs(x - 1.505) < 1e-9) & (z < 0.02))
+    (front_d, _), _ = diag.fronts_and_depths(x, np.full(x.shape, DP * DP), dense, GEOMETRY)
+    assert front_d == pytest.approx(0.20, abs=1e-9)
+
+
+def test_front_speed_fits_the_window_only():
+    t = np.linspace(0.0, 6.0, 61)
+    front = np.where(t < 1.0, 0.05 * t, 0.05 + 0.2 * (t - 1.0))  # accelerating start, then 0.2 m/s
+    front = np.minimum(front, 0.9)  # stops at the wall
+    assert diag.front_speed(t, front, 0.2) == pytest.approx(0.2, rel=1e-9)
+    assert np.isnan(diag.front_speed(t[:3], front[:3], 0.2))
+
+
+def test_cell_fields_and_bed_pressure_of_a_hydrostatic_column():
+    x, z = lattice()
+    rho = np.full(x.shape, 1000.0)
+    p = rho * 9.81 * (0.2 - z)
+    volume = np.full(x.shape, DP * DP)
+    x_edges, z_edges = diag.profile_edges(2.0, 0.2, 0.02)
+    mean_p, fraction = diag.cell_fields(x, z, volume, z < 0.1, p, x_edges, z_edges)
+    np.testing.assert_allclose(
+        mean_p[:, 0], 1000 * 9.81 * (0.2 - diag.centres(z_edges)), rtol=1e-12
+    )
+    np.testing.assert_allclose(fraction[:5], 1.0)
+    np.testing.assert_allclose(fraction[5:], 0.0)
+    bed = diag.bed_pressure(x, z, rho, p, x_edges, GEOMETRY)
+    np.testing.assert_allclose(bed, 1000 * 9.81 * 0.2, rtol=1e-12)
+
+
+def test_empty_cells_are_nan():
+    x_edges, z_edges = diag.profile_edges(2.0, 0.2, 0.1)
+    mean_p, fraction = diag.cell_fields(
+        np.array([0.05]),
+        np.array([0.05]),
+        np.array([1e-4]),
+        np.array([True]),
+        np.array([5.0]),
+        x_edges,
+        z_edges,
+    )
+    assert mean_p[0, 0] == 5.0 and fraction[0, 0] == 1.0
+    assert np.isnan(mean_p[1, 1]) and np.isnan(fraction[1, 1])
+
+
+def test_energies():
+    mass = np.array([2.0, 3.0])
+    assert diag.kinetic_energy(mass, np.array([1.0, 0.0]), np.array([0.0, 2.0])) == 7.0
+    assert diag.potential_energy(mass, np.array([0.1, 0.2]), 10.0) == pytest.approx(8.0)
+
+
+def test_interface_departure():
+    x, z = lattice()
+    volume = np.full(x.shape, DP * DP)
+    flat = z < 0.1
+    rms, crossed = diag.interface_departure(x, z, volume, flat, 0.1, np.linspace(0, 2, 201))
+    assert rms == pytest.approx(0.0, abs=1e-12) and crossed == 0.0
+    tilted = z < 0.1 + 0.02 * (x - 1.0)
+    rms, crossed = diag.interface_departure(x, z, volume, tilted, 0.1, np.linspace(0, 2, 201))
+    assert rms > 0.005 and 0.0 < crossed < 0.2
