@@ -49,15 +49,13 @@ class Progress:
         elapsed = now - self.stage_start
         share = done / total if total else 1.0
         rate = (steps - self.stage_steps) / elapsed if elapsed > 0 else 0.0
-        eta = elapsed * (1 - share) / share if share > 0 else float("nan")
+        eta = f"{elapsed * (1 - share) / share:6.1f} s" if share > 0 else "    -- s"
         what = (
             f"step {int(done)}/{int(total)}"
             if stage == "settling"
             else (f"t* {done:.2f}/{total:.2f}")
         )
-        line = (
-            f"{stage:>8}: {what}  {rate:7.1f} steps/s  elapsed {elapsed:6.1f} s  ETA {eta:6.1f} s"
-        )
+        line = f"{stage:>8}: {what}  {rate:7.1f} steps/s  elapsed {elapsed:6.1f} s  ETA {eta}"
         if self.tty:
             filled = int(30 * share)
             self.stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {line}")

@@ -144,6 +144,8 @@ def run(config: SimulationConfig, progress: ProgressCallback | None = None) -> R
     solver = Solver(config)
     status = "completed"
     try:
+        if progress is not None:
+            progress("settling", 0, config.scheme.settle_steps, 0)
         solver.settle(
             callback=None
             if progress is None

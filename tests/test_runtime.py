@@ -1,0 +1,41 @@
+"""Taichi starts only when asked, in one place, on the requested arch or not at all."""
+
+import subprocess
+import sys
+
+import pytest
+
+from taichi_sph import runtime
+from taichi_sph.config import ConfigError, RuntimeConfig
+
+
+def test_importing_the_package_does_not_start_taichi():
+    code = (
+        "import taichi as ti\n"
+        "import taichi_sph, taichi_sph.solver, taichi_sph.cli, taichi_sph.simulation\n"
+        "assert ti.lang.impl.get_runtime().prog is None\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=120)
+
+
+def test_unavailable_arch_is_refused_not_silently_replaced():
+    # Taichi falls back to the CPU when CUDA is missing; the runtime must refuse
+    # instead, so a result file never claims an arch it did not run on.
+    try:
+        runtime.init(RuntimeConfig(arch="cuda"))
+    except RuntimeError as error:
+        assert "not available" in str(error)
+        assert runtime.active() is None
+    else:
+        assert runtime.active().arch == "cuda"
+    runtime.init(RuntimeConfig())
+    assert runtime.active() == RuntimeConfig()
+
+
+def test_unknown_runtime_values_are_config_errors():
+    with pytest.raises(ConfigError, match="arch"):
+        RuntimeConfig(arch="tpu")
+    with pytest.raises(ConfigError, match="precision"):
+        RuntimeConfig(precision="f16")
+    with pytest.raises(ConfigError, match="threads"):
+        RuntimeConfig(threads=0)
