@@ -260,26 +260,50 @@ def build_run_dataset(
     return ds
 
 
-def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> Path:
-    """Write ``ds`` as netCDF-4 to a temporary file beside ``path``, then rename it
-    into place, so a crash never leaves a half-written file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    encoding = {}
+def encoding_for(ds: xr.Dataset) -> dict:
+    """netCDF encoding: float32 + zlib for the big fields, int8 phases."""
+    encoding: dict = {}
     for name in ds.data_vars:
         if name in BIG_FIELDS:
             encoding[name] = {"dtype": "float32", "zlib": True, "complevel": 4}
         if name == "particle_phase":
             encoding[name] = {"dtype": "int8", "zlib": True, "_FillValue": -1}
+    return encoding
+
+
+def _atomic(path: Path, write) -> Path:
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it into place."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+        write(tmp)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Write ``ds`` as netCDF-4 to a temporary file beside ``path``, then rename it
+    into place, so a crash never leaves a half-written file."""
+    return _atomic(
+        Path(path), lambda tmp: ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding_for(ds))
+    )
+
+
+def dataset_bytes(ds: xr.Dataset) -> bytes:
+    """The netCDF-4 file of ``ds`` as bytes (written through a private temporary file)."""
+    with tempfile.TemporaryDirectory(prefix="taichi-sph-") as folder:
+        path = Path(folder) / "run.nc"
+        ds.to_netcdf(path, engine="netcdf4", encoding=encoding_for(ds))
+        return path.read_bytes()
+
+
+def write_bytes_atomic(data: bytes, path: str | os.PathLike) -> Path:
+    """Write a file's bytes atomically (temporary file, then rename)."""
+    return _atomic(Path(path), lambda tmp: Path(tmp).write_bytes(data))
 
 
 def read_config(ds: xr.Dataset) -> SimulationConfig:

@@ -1,0 +1,211 @@
+"""Study runner: grid expansion, run ids, combination, failures, resume, dask, bad input."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from taichi_sph.cli import main
+from taichi_sph.config import ConfigError
+from taichi_sph.study import load_study, open_study, run_study, study_files
+
+TINY_BASE = """
+description = "tiny test study"
+cost = "seconds"
+
+[base]
+case = { name = "lock-exchange", nx = 40 }
+scheme = { settle_steps = 20 }
+output = { t_star_end = 0.2, output_interval = 0.1, snapshot_t_star = [0.0] }
+"""
+
+
+def tiny_study(tmp_path: Path, axes: str, extra: str = "", name: str = "tiny") -> Path:
+    path = tmp_path / f"{name}.toml"
+    path.write_text(TINY_BASE + "\n[axes]\n" + axes + "\n" + extra)
+    return path
+
+
+def test_predefined_studies_expand():
+    names = set(study_files())
+    assert {
+        "quick",
+        "paper-table1",
+        "paper-convergence",
+        "paper-partial-depth",
+        "paper-static",
+    } <= names
+    quick = load_study("quick")
+    ids = [p.run_id for p in quick.points]
+    assert ids == [
+        "lock-exchange_s0.976_nx200_dh1.00",
+        "lock-exchange_s0.950_nx200_dh1.00",
+        "lock-exchange_s0.910_nx200_dh1.00",
+        "lock-exchange_s0.910_nx200_dh0.50",
+    ]
+    assert [p.run_id for p in load_study("quick").points] == ids, "ids are stable"
+    assert quick.points[0].config.case.density_light == 1000.0
+    assert quick.points[0].config.case.density_heavy == 1025.0
+    assert len(load_study("paper-convergence").points) == 15
+    assert {p.config.case.depth_ratio for p in load_study("paper-partial-depth").points} == {
+        0.35,
+        0.5,
+        0.7,
+        1.0,
+    }
+
+
+def test_other_swept_fields_appear_in_the_run_id(tmp_path):
+    study = load_study(tiny_study(tmp_path, '"scheme.xsph_eps" = [0.0, 0.5]'))
+    assert [p.run_id for p in study.points] == [
+        "lock-exchange_s0.910_nx40_dh1.00_xsph_eps0",
+        "lock-exchange_s0.910_nx40_dh1.00_xsph_eps0.5",
+    ]
+
+
+def test_runs_of_different_resolutions_combine_on_shared_coordinates(tmp_path):
+    path = tiny_study(
+        tmp_path,
+        '"case.nx" = [40, 60]\ndensity = [[950.0, 1000.0], [910.0, 1000.0]]',
+        extra='[[extra]]\n"case.depth_ratio" = 0.5\n',
+    )
+    study_nc = run_study(path, out=tmp_path / "out", progress=False)
+    ds = open_study(study_nc)
+    assert list(ds.resolution.values) == [40, 60]
+    assert list(ds.density_ratio.values) == [0.91, 0.95]
+    assert list(ds.depth_ratio.values) == [0.5, 1.0]
+    assert ds.front_position.dims == (
+        "density_ratio",
+        "resolution",
+        "depth_ratio",
+        "current",
+        "t_star",
+    )
+    assert (ds.status.sel(depth_ratio=1.0) == "completed").all()
+    assert ds.status.sel(depth_ratio=0.5, resolution=40, density_ratio=0.91) == "completed"
+    assert ds.status.sel(depth_ratio=0.5, resolution=60, density_ratio=0.95) == "missing"
+    assert np.isnan(ds.kinetic_energy.sel(depth_ratio=0.5, resolution=60, density_ratio=0.95)).all()
+    one = ds.front_position.sel(current="dense", density_ratio=0.91, resolution=40, depth_ratio=1.0)
+    assert one.dims == ("t_star",) and np.isfinite(one).all()
+    run_file = xr.open_dataset(
+        tmp_path
+        / "out"
+        / "runs"
+        / f"{ds.run_id.sel(density_ratio=0.91, resolution=60, depth_ratio=1.0).item()}.nc"
+    )
+    np.testing.assert_array_equal(
+        run_file.kinetic_energy.values,
+        ds.kinetic_energy.sel(density_ratio=0.91, resolution=60, depth_ratio=1.0).values,
+    )
+    assert ds.froude_number.sel(current="dense", depth_ratio=1.0).to_pandas().shape == (2, 2)
+
+
+def test_other_swept_fields_become_study_dimensions(tmp_path):
+    path = tiny_study(tmp_path, '"scheme.xsph_eps" = [0.0, 0.5]')
+    ds = open_study(run_study(path, out=tmp_path / "out", progress=False))
+    assert list(ds.xsph_eps.values) == [0.0, 0.5]
+    assert (ds.status == "completed").all()
+    assert not np.array_equal(
+        ds.kinetic_energy.sel(xsph_eps=0.0).values, ds.kinetic_energy.sel(xsph_eps=0.5).values
+    )
+
+
+def test_failed_point_becomes_nan_without_breaking_the_study(tmp_path):
+    path = tmp_path / "fail.toml"
+    path.write_text(
+        TINY_BASE + '\n[axes]\n"case.nx" = [40, 60]\n'
+        '\n[[extra]]\n"case.nx" = 80\n"scheme.max_density_deviation" = 1e-9\n'
+    )
+    assert main(["study", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    ds = open_study(tmp_path / "out").squeeze(["density_ratio", "depth_ratio"])
+    failed = ds.sel(resolution=80, max_density_deviation=1e-9)
+    assert str(failed.status.item()).startswith("failed: density deviates")
+    assert np.isnan(failed.front_position).all()
+    assert (ds.status.sel(resolution=[40, 60], max_density_deviation=0.1) == "completed").all()
+    assert np.isfinite(ds.front_position.sel(resolution=[40, 60], max_density_deviation=0.1)).all()
+
+
+def test_killed_study_resumes_without_redoing_finished_runs(tmp_path):
+    path = tiny_study(tmp_path, '"case.nx" = [40, 60, 80]')
+    out = tmp_path / "out"
+    runs = out / "runs"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "taichi_sph.cli", "study", str(path), "--out", str(out), "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.time() + 300
+    while time.time() < deadline and not list(runs.glob("*.nc")):
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGKILL)  # the pool's workers die with it
+    process.wait()
+    finished = {p.name: p.stat().st_mtime_ns for p in runs.glob("*.nc")}
+    assert 1 <= len(finished) < 3, finished
+    (runs / "lock-exchange_s0.910_nx80_dh1.00.nc").write_bytes(b"CDF half a file")
+    assert main(["study", str(path), "--out", str(out), "--quiet"]) == 0
+    after = {p.name: p.stat().st_mtime_ns for p in runs.glob("*.nc")}
+    assert len(after) == 3
+    for name, mtime in finished.items():
+        assert after[name] == mtime, f"{name} was rerun"
+    assert not list(runs.glob(".*.tmp"))
+    assert (open_study(out).status == "completed").all()
+
+
+def test_dask_cluster_gives_the_same_study_file_as_the_local_pool(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    path = tiny_study(tmp_path, '"case.nx" = [40, 60]')
+    local = open_study(run_study(path, out=tmp_path / "local", progress=False)).load()
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        remote = open_study(
+            run_study(
+                path, out=tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False
+            )
+        ).load()
+    xr.testing.assert_identical(local, remote.assign_attrs(local.attrs))
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("description = 'x'\n[axes\n", "malformed TOML"),
+        ("colour = 'red'\n", "unknown key.*colour"),
+        ("[base]\ncase = { nx = 'many' }\n", "case.nx must be int"),
+        ("[base]\ncase = { nx = 7 }\n", "nx must be at least"),
+        ('[axes]\n"case.nx" = []\n', "non-empty array"),
+        ("[axes]\ndensity = [[910.0]]\n", "light, heavy"),
+        ('[axes]\n"case.wobble" = [1]\n', "unknown key.*wobble"),
+    ],
+)
+def test_bad_study_files_name_file_and_key(tmp_path, capsys, content, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(content)
+    with pytest.raises(ConfigError, match=message):
+        load_study(path)
+    out = tmp_path / "never"
+    assert main(["study", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0]
+    assert not out.exists()
+
+
+def test_unknown_study_lists_the_known_ones(capsys):
+    assert main(["study", "no-such-study"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown study" in err and "quick" in err and "paper-table1" in err
+
+
+def test_list_and_show(capsys):
+    assert main(["study", "list"]) == 0
+    listing = capsys.readouterr().out
+    assert "paper-convergence" in listing and "36000" in listing
+    assert main(["study", "show", "paper-partial-depth"]) == 0
+    assert "lock-exchange_s0.910_nx300_dh0.35" in capsys.readouterr().out
