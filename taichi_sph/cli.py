@@ -164,6 +164,57 @@ def build_parser() -> argparse.ArgumentParser:
     )
     study.add_argument("--force", action="store_true", help="rerun completed runs too")
     study.add_argument("--quiet", action="store_true", help="no progress output")
+
+    snapshot = commands.add_parser(
+        "snapshot", help="render stored particle states of a run file to PNG (headless)"
+    )
+    snapshot.add_argument("run_file", type=Path, help="a run's netCDF file")
+    which = snapshot.add_mutually_exclusive_group()
+    which.add_argument(
+        "--t-star", type=float, default=None, help="the snapshot nearest this t* (default: all)"
+    )
+    which.add_argument("--all", action="store_true", help="every stored snapshot (default)")
+    snapshot.add_argument(
+        "--color",
+        "--colour",
+        dest="colour",
+        default="phase",
+        choices=("phase", "pressure", "speed", "density"),
+    )
+    snapshot.add_argument(
+        "--out", type=Path, default=None, help="folder for the PNGs (default: beside the run file)"
+    )
+    snapshot.add_argument(
+        "--movie", type=Path, default=None, help="also write an animated GIF of all snapshots"
+    )
+
+    bench = commands.add_parser(
+        "bench", help="throughput of the s = 0.91 lock exchange (particle-steps per second)"
+    )
+    bench.add_argument("--nx", type=int, default=500, help="resolution (default 500 x 50)")
+    bench.add_argument(
+        "--sweep", action="store_true", help="100x10 .. 1000x100 and about 1 million particles"
+    )
+    bench.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="timed steps (default: about 2e7 particle-steps, 10..500)",
+    )
+    bench.add_argument("--warmup", type=int, default=20, help="untimed steps first")
+    bench.add_argument("--arch", choices=ARCHES, default="cpu")
+    bench.add_argument("--precision", choices=PRECISIONS, default="f32")
+    bench.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
+    bench.add_argument("--json", type=Path, default=None, help="write the results as JSON")
+    bench.add_argument(
+        "--compare",
+        type=Path,
+        default=None,
+        help="JSON of an earlier bench: print the throughput ratio per size",
+    )
+    bench.add_argument(
+        "--plot", type=Path, default=None, help="PNG of particle-steps/s against particles"
+    )
     return parser
 
 
@@ -283,6 +334,45 @@ def _study_command(args: argparse.Namespace) -> int:
     return EXIT_OK if completed == total else EXIT_FAILED
 
 
+def _snapshot_command(args: argparse.Namespace) -> int:
+    from .rendering import save_snapshots
+
+    if not args.run_file.is_file():
+        raise ConfigError(f"{args.run_file} does not exist")
+    out = args.out if args.out is not None else args.run_file.parent / "snapshots"
+    try:
+        written = save_snapshots(args.run_file, out, args.t_star, args.colour, args.movie)
+    except (OSError, ValueError) as error:
+        raise ConfigError(f"{args.run_file} is not a readable run file ({error})") from error
+    for path in written:
+        print(path)
+    return EXIT_OK
+
+
+def _bench_command(args: argparse.Namespace) -> int:
+    from .bench import HEADER, SWEEP_NX, format_row, measure, plot_scaling, read_json, write_json
+
+    sizes = SWEEP_NX if args.sweep else (args.nx,)
+    CaseConfig(nx=args.nx)  # validates --nx
+    RuntimeConfig(arch=args.arch, precision=args.precision, threads=args.threads)
+    if args.steps is not None and args.steps < 1:
+        raise ConfigError(f"--steps must be >= 1, got {args.steps}")
+    if args.warmup < 0:
+        raise ConfigError(f"--warmup must be >= 0, got {args.warmup}")
+    reference = {r.nx: r for r in read_json(args.compare)} if args.compare else {}
+    print(HEADER, flush=True)
+    results = []
+    for nx in sizes:
+        result = measure(nx, args.steps, args.warmup, args.arch, args.precision, args.threads)
+        results.append(result)
+        print(format_row(result, reference.get(nx)), flush=True)
+    if args.json:
+        write_json(results, args.json)
+    if args.plot:
+        plot_scaling(results, args.plot, list(reference.values()) or None)
+    return EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``taichi-sph`` console script."""
     parser = build_parser()
@@ -292,6 +382,10 @@ def main(argv: list[str] | None = None) -> int:
             return _run_command(args)
         if args.command == "study":
             return _study_command(args)
+        if args.command == "bench":
+            return _bench_command(args)
+        if args.command == "snapshot":
+            return _snapshot_command(args)
     except ConfigError as error:
         print(f"taichi-sph: error: {error}", file=sys.stderr)
         return EXIT_USAGE

@@ -1,0 +1,151 @@
+"""Headless pictures of stored particle states (matplotlib's Agg backend: no
+display, GPU or Vulkan needed)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import xarray as xr  # noqa: E402
+from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
+
+from .config import ConfigError  # noqa: E402
+
+PHASE_COLOURS = {0: "#4a90d9", 1: "#c0392b", 2: "#7f7f7f"}
+"""Light fluid blue, dense fluid red, boundary grey."""
+COLOUR_FIELDS = {
+    "phase": ("particle_phase", None, None),
+    "pressure": ("particle_pressure", "pressure", "Pa"),
+    "speed": ("particle_speed", "speed", "m s-1"),
+    "density": ("particle_density", "density", "kg m-3"),
+}
+BENJAMIN_DEPTH = 0.347
+"""Benjamin's (1968) maximum-dissipation current depth, as a fraction of the lock depth."""
+FIGURE_WIDTH = 12.0
+"""Inches; the tank is drawn at equal aspect across this width."""
+
+
+def _require(ds: xr.Dataset, names: tuple[str, ...], what: str) -> None:
+    missing = [n for n in names if n not in ds.variables]
+    if missing:
+        source = ds.encoding.get("source", "the dataset")
+        raise ConfigError(f"{source} lacks {', '.join(missing)} needed for {what}")
+
+
+def case_title(ds: xr.Dataset) -> str:
+    """Case line: densities, s, D/H, resolution."""
+    a = ds.attrs
+    return (
+        f"{a.get('case', 'run')}: rho1 = {a.get('density_light', float('nan')):g}, "
+        f"rho2 = {a.get('density_heavy', float('nan')):g} kg m-3, "
+        f"s = {a.get('density_ratio', float('nan')):.3f}, D/H = {a.get('depth_ratio', 1):g}, "
+        f"{a.get('nx', '?')} x {a.get('nz', '?')}"
+    )
+
+
+def snapshot_figure(ds: xr.Dataset, t_star: float, colour: str = "phase") -> plt.Figure:
+    """Particles of the snapshot nearest ``t_star`` as dots sized to the resolution."""
+    if colour not in COLOUR_FIELDS:
+        raise ConfigError(f"colour must be one of {', '.join(COLOUR_FIELDS)}, got {colour!r}")
+    variable, label, units = COLOUR_FIELDS[colour]
+    _require(ds, ("particle_x", "particle_z", "particle_phase", variable), "a snapshot")
+    if "snapshot" not in ds.dims or ds.sizes["snapshot"] == 0:
+        raise ConfigError("the run stored no particle snapshots")
+    snap = ds.sel(snapshot=t_star, method="nearest")
+    x = snap.particle_x.values
+    z = snap.particle_z.values
+    phase = snap.particle_phase.values
+    keep = np.isfinite(x) & (phase >= 0)
+    x, z, phase = x[keep], z[keep], phase[keep]
+    length = float(ds.attrs.get("tank_length", np.nanmax(x)))
+    depth = float(ds.attrs.get("tank_depth", np.nanmax(z)))
+    dp = float(ds.attrs.get("particle_spacing", length / 100))
+    height = max(2.0, FIGURE_WIDTH * depth / length * 1.6 + 1.2)
+    fig, ax = plt.subplots(figsize=(FIGURE_WIDTH, height), constrained_layout=True)
+    ax.set_xlim(-0.02 * length, 1.02 * length)
+    ax.set_ylim(-0.1 * depth, 1.1 * depth)
+    ax.set_aspect("equal")
+    points_per_metre = 72.0 * FIGURE_WIDTH * 0.9 / (1.04 * length)
+    size = (0.9 * dp * points_per_metre) ** 2
+    boundary = phase == 2
+    ax.scatter(x[boundary], z[boundary], s=size / 9, c=PHASE_COLOURS[2], linewidths=0)
+    fluid = ~boundary
+    if colour == "phase":
+        for kind, name in ((0, "light"), (1, "dense")):
+            chosen = phase == kind
+            ax.scatter(
+                x[chosen], z[chosen], s=size, c=PHASE_COLOURS[kind], linewidths=0, label=name
+            )
+        ax.legend(loc="upper right", fontsize=8, markerscale=2, framealpha=0.8)
+    else:
+        values = snap[variable].values[keep][fluid]
+        dots = ax.scatter(x[fluid], z[fluid], s=size, c=values, cmap="viridis", linewidths=0)
+        fig.colorbar(dots, ax=ax, label=f"{label} ({units})", shrink=0.8)
+    lock = float(ds.attrs.get("lock_depth", depth))
+    for fraction, style in ((0.5, "--"), (BENJAMIN_DEPTH, ":")):
+        ax.axhline(fraction * lock, color="k", lw=0.8, ls=style, alpha=0.7)
+        ax.text(0.005 * length, fraction * lock, f" {fraction:g} D", va="bottom", fontsize=7)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_title(f"{case_title(ds)}, t* = {float(snap.snapshot):.2f}", fontsize=10)
+    return fig
+
+
+def save_snapshots(
+    run_path: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    t_star: float | None = None,
+    colour: str = "phase",
+    movie: str | os.PathLike | None = None,
+) -> list[Path]:
+    """Render one snapshot (nearest ``t_star``) or all of them to PNG files; with
+    ``movie``, also an animated GIF of all snapshots. Returns the files written."""
+    with xr.open_dataset(run_path, engine="netcdf4") as ds:
+        _require(ds, ("particle_x", "particle_z", "particle_phase"), "snapshots")
+        ds = ds.load()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = Path(run_path).stem
+    times = [float(t) for t in ds.snapshot.values] if t_star is None else [t_star]
+    written = []
+    for t in times:
+        fig = snapshot_figure(ds, t, colour)
+        path = out_dir / f"{stem}_{colour}_t{t:05.2f}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    if movie is not None:
+        written.append(save_movie(ds, Path(movie), colour))
+    return written
+
+
+def save_movie(ds: xr.Dataset, path: Path, colour: str = "phase", fps: float = 2.0) -> Path:
+    """Animated GIF of every stored snapshot (Pillow, no external encoder)."""
+    if path.suffix.lower() != ".gif":
+        raise ConfigError(f"movies are written as GIF; got {path.name}")
+    frames = []
+    for t in ds.snapshot.values:
+        fig = snapshot_figure(ds, float(t), colour)
+        fig.canvas.draw()
+        frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+        plt.close(fig)
+    height, width = frames[0].shape[:2]
+    fig = plt.figure(figsize=(width / 100, height / 100), dpi=100)
+    axes = fig.add_axes((0, 0, 1, 1))
+    axes.axis("off")
+    image = axes.imshow(frames[0])
+
+    def show(k: int):
+        image.set_data(frames[k])
+        return (image,)
+
+    animation = FuncAnimation(fig, show, frames=len(frames), blit=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    animation.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path

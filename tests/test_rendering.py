@@ -1,0 +1,99 @@
+"""Headless snapshots: PNGs of the expected size showing both phases; clear errors."""
+
+import os
+import subprocess
+import sys
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from taichi_sph.cli import main
+from taichi_sph.rendering import PHASE_COLOURS
+from taichi_sph.result_dataset import write_dataset
+from taichi_sph.simulation import run
+
+from .helpers import small_config
+
+
+@pytest.fixture(scope="module")
+def run_file(tmp_path_factory):
+    config = small_config(
+        case={"nx": 60},
+        scheme={"settle_steps": 30},
+        output={"t_star_end": 0.2, "output_interval": 0.1, "snapshot_t_star": (0.0, 0.2)},
+    )
+    return write_dataset(run(config).dataset, tmp_path_factory.mktemp("run") / "tiny.nc")
+
+
+def colour_share(image: np.ndarray, hex_colour: str) -> float:
+    rgb = np.array([int(hex_colour[k : k + 2], 16) / 255 for k in (1, 3, 5)])
+    return float(np.mean(np.all(np.abs(image[..., :3] - rgb) < 0.02, axis=-1)))
+
+
+def test_snapshots_render_headless_with_both_phases(run_file, tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["MPLBACKEND"] = ""
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "taichi_sph.cli",
+            "snapshot",
+            str(run_file),
+            "--all",
+            "--out",
+            str(tmp_path),
+            "--movie",
+            str(tmp_path / "movie.gif"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    pngs = sorted(tmp_path.glob("*.png"))
+    assert [p.name for p in pngs] == ["tiny_phase_t00.00.png", "tiny_phase_t00.20.png"]
+    image = mpimg.imread(pngs[0])
+    assert image.shape[1] == 1320 and 200 < image.shape[0] < 600  # 12 in at 110 dpi
+    assert colour_share(image, PHASE_COLOURS[0]) > 0.01, "light fluid visible"
+    assert colour_share(image, PHASE_COLOURS[1]) > 0.01, "dense fluid visible"
+    assert (tmp_path / "movie.gif").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("colour", ["pressure", "speed", "density"])
+def test_continuous_colourings_are_not_blank(run_file, tmp_path, colour):
+    assert (
+        main(
+            [
+                "snapshot",
+                str(run_file),
+                "--t-star",
+                "0.2",
+                "--color",
+                colour,
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    image = mpimg.imread(next(tmp_path.glob("*.png")))
+    assert np.std(image[..., :3]) > 0.05
+
+
+def test_not_a_run_file_is_one_line(tmp_path, capsys):
+    bogus = tmp_path / "bogus.nc"
+    bogus.write_text("not netCDF")
+    assert main(["snapshot", str(bogus)]) == 2
+    assert "is not a readable run file" in capsys.readouterr().err
+
+
+def test_dataset_without_particles_names_what_is_missing(run_file, tmp_path, capsys):
+    import xarray as xr
+
+    stripped = tmp_path / "stripped.nc"
+    xr.open_dataset(run_file).drop_vars(["particle_x"]).to_netcdf(stripped)
+    assert main(["snapshot", str(stripped)]) == 2
+    assert "lacks particle_x" in capsys.readouterr().err
