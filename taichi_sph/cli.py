@@ -188,6 +188,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--movie", type=Path, default=None, help="also write an animated GIF of all snapshots"
     )
 
+    report = commands.add_parser(
+        "report", help="the paper's figures and a table of a study (STUDY_DIR/report/)"
+    )
+    report.add_argument("study_dir", type=Path, help="a study directory (holding study.nc)")
+
     bench = commands.add_parser(
         "bench", help="throughput of the s = 0.91 lock exchange (particle-steps per second)"
     )
@@ -349,6 +354,13 @@ def _snapshot_command(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _report_command(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    print(write_report(args.study_dir))
+    return EXIT_OK
+
+
 def _bench_command(args: argparse.Namespace) -> int:
     from .bench import HEADER, SWEEP_NX, format_row, measure, plot_scaling, read_json, write_json
 
@@ -386,6 +398,8 @@ def main(argv: list[str] | None = None) -> int:
             return _bench_command(args)
         if args.command == "snapshot":
             return _snapshot_command(args)
+        if args.command == "report":
+            return _report_command(args)
     except ConfigError as error:
         print(f"taichi-sph: error: {error}", file=sys.stderr)
         return EXIT_USAGE

@@ -431,11 +431,17 @@ def write_study_dataset(
     shape = tuple(len(coords[d]) for d in dims)
     status = np.full(shape, "missing", dtype=object)
     run_ids = np.full(shape, "", dtype=object)
+    densities = {
+        name: np.full(shape, np.nan) for name in ("density_light", "density_heavy", "lock_depth")
+    }
     pieces = []
     for point in study.points:
         where = where_of[point.run_id]
         index = tuple(coords[d].index(where[d]) for d in dims)
         run_ids[index] = point.run_id
+        densities["density_light"][index] = point.config.case.density_light
+        densities["density_heavy"][index] = point.config.case.density_heavy
+        densities["lock_depth"][index] = point.config.case.lock_depth
         path = runs_dir / f"{point.run_id}.nc"
         if path.is_file():
             try:
@@ -461,6 +467,13 @@ def write_study_dataset(
         combined = combined.reindex({d: coords[d] for d in dims}).set_coords("time")
     else:
         combined = xr.Dataset(coords={d: coords[d] for d in dims})
+    for name, values in densities.items():
+        combined[name] = (dims, values)
+    combined["density_light"].attrs.update(long_name="light fluid rest density", units="kg m-3")
+    combined["density_heavy"].attrs.update(long_name="heavy fluid rest density", units="kg m-3")
+    combined["lock_depth"].attrs.update(
+        long_name="depth D of the heavy fluid in the lock", units="m"
+    )
     combined["status"] = (dims, status.astype(str))
     combined["run_id"] = (dims, run_ids.astype(str))
     combined["density_ratio"].attrs.update(long_name="density ratio rho1/rho2", units="1")
@@ -475,6 +488,7 @@ def write_study_dataset(
         "Conventions": "CF-1.10",
         "title": f"taichi-sph study {study.name}",
         "study": study.name,
+        "case": ",".join(sorted({p.config.case.name for p in study.points})),
         "description": study.description,
         "study_file": study.path.read_text(),
         "runs": len(study.points),

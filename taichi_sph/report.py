@@ -1,0 +1,254 @@
+"""``taichi-sph report STUDY_DIR``: the paper's figures and one table of measured
+numbers beside the paper's and the theory's, as Markdown and offline HTML."""
+
+from __future__ import annotations
+
+import base64
+import html
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import xarray as xr
+
+from . import figures
+from .config import ConfigError
+from .study import open_study
+from .theory import PAPER, shin_froude
+
+TABLE_T_STAR = (2.55, 4.95)
+"""t* of the front distances in the table (the paper's D/H = 0.5 comparison)."""
+DEPTH_FROM_T_STAR = 3.0
+"""Current depths are averaged over t* >= this (after the initial slump)."""
+
+
+@dataclass(frozen=True)
+class Row:
+    """One completed grid point of the table (SI units)."""
+
+    density_ratio: float
+    resolution: int
+    depth_ratio: float
+    froude: float
+    froude_theory: float
+    froude_paper: float
+    depth_over_h: float
+    depth_over_h_theory: float
+    front: tuple[float, float]
+    front_paper: tuple[float, float]
+
+
+def table_rows(ds: xr.Dataset) -> list[Row]:
+    """Measured numbers of every completed run with the paper's and theory's values."""
+    figures.require(
+        ds, ("froude_number", "current_depth", "front_position", "status"), "the report table"
+    )
+    depth = _tank_depth(ds)
+    rows = []
+    for s in ds.density_ratio.values:
+        for nx in ds.resolution.values:
+            for d in ds.depth_ratio.values:
+                one = ds.sel(density_ratio=s, resolution=nx, depth_ratio=d)
+                if str(one.status.values) != "completed":
+                    continue
+                mean_depth = float(
+                    one.current_depth.sel(current="dense")
+                    .where(ds.t_star >= DEPTH_FROM_T_STAR)
+                    .mean()
+                )
+                fronts = tuple(
+                    float(one.front_position.sel(current="dense").sel(t_star=t, method="nearest"))
+                    for t in TABLE_T_STAR
+                )
+                paper_fr, paper_front = _paper_values(float(s), float(d))
+                rows.append(
+                    Row(
+                        float(s),
+                        int(nx),
+                        float(d),
+                        float(one.froude_number.sel(current="dense")),
+                        float(shin_froude(float(d))),
+                        paper_fr,
+                        mean_depth / depth,
+                        0.5 * float(d),
+                        fronts,
+                        paper_front,
+                    )
+                )
+    return rows
+
+
+def _paper_values(s: float, d: float) -> tuple[float, tuple[float, float]]:
+    g_reduced_h = np.sqrt(9.81 * (1 - s) * 0.2)
+    nan2 = (float("nan"), float("nan"))
+    if abs(s - 0.91) > 1e-6:
+        return float("nan"), nan2
+    if d == 1.0:
+        return PAPER["speed_full_depth"] / g_reduced_h, nan2
+    if d == 0.5:
+        fronts = PAPER["front_half_depth"]
+        return PAPER["speed_half_depth"] / g_reduced_h, (fronts[2.55], fronts[4.95])
+    return float("nan"), nan2
+
+
+def _tank_depth(ds: xr.Dataset) -> float:
+    return float(ds.z.max() + ds.z.min())
+
+
+def _f(value: float, digits: int = 3) -> str:
+    return "-" if not np.isfinite(value) else f"{value:.{digits}f}"
+
+
+def markdown_table(rows: list[Row]) -> str:
+    """The table as Markdown."""
+    head = (
+        "| s | nx | D/H | Fr_H | Fr_H theory (Shin) | Fr_H paper | h/H | h/H theory "
+        "| front t*=2.55 (m) | paper | front t*=4.95 (m) | paper |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = [
+        f"| {r.density_ratio:g} | {r.resolution} | {r.depth_ratio:g} | {_f(r.froude)} | "
+        f"{_f(r.froude_theory)} | {_f(r.froude_paper)} | {_f(r.depth_over_h)} | "
+        f"{_f(r.depth_over_h_theory)} | {_f(r.front[0])} | {_f(r.front_paper[0])} | "
+        f"{_f(r.front[1])} | {_f(r.front_paper[1])} |"
+        for r in rows
+    ]
+    return head + "\n".join(lines) + "\n"
+
+
+def _figures_for(ds: xr.Dataset) -> dict[str, tuple[str, object]]:
+    cases = str(ds.attrs.get("case", "lock-exchange"))
+    chosen: dict[str, tuple[str, object]] = {}
+    if "lock-exchange" in cases:
+        chosen["current_shapes"] = (
+            "Current shape at t* = 5.7 (Figs. 3, 10)",
+            figures.current_shapes,
+        )
+        chosen["front_convergence"] = (
+            "Dense-front distance against t* (Fig. 9)",
+            figures.front_convergence,
+        )
+        chosen["depth_and_froude"] = (
+            "Current depth and Froude number against D/H (Figs. 6, 7)",
+            figures.depth_and_froude,
+        )
+        chosen["pressure_field"] = (
+            "Pressure at t* = 5.7 and departure from hydrostatic (Fig. 8)",
+            figures.pressure_field,
+        )
+    if "static" in cases:
+        chosen["static_interface"] = (
+            "Static two-layer tank: interface disturbance (Fig. 11)",
+            figures.static_interface,
+        )
+    return chosen
+
+
+def write_report(study_dir: str | os.PathLike) -> Path:
+    """Write ``STUDY_DIR/report/index.md`` and ``index.html`` with PNG figures."""
+    study_dir = Path(study_dir)
+    path = study_dir / "study.nc" if study_dir.is_dir() else study_dir
+    if not path.is_file():
+        raise ConfigError(f"{path} does not exist; run the study first")
+    try:
+        ds = open_study(path).load()
+    except (OSError, ValueError) as error:
+        raise ConfigError(f"{path} is not a study dataset ({error})") from error
+    if "status" not in ds or "density_ratio" not in ds.dims:
+        raise ConfigError(f"{path} is not a study dataset (no status or density_ratio)")
+    out = path.parent / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    sections = []
+    for name, (title, make) in _figures_for(ds).items():
+        try:
+            fig = make(ds)
+        except ConfigError as error:
+            sections.append((title, None, str(error)))
+            continue
+        png = out / f"{name}.png"
+        fig.savefig(png, dpi=110)
+        plt.close(fig)
+        sections.append((title, png, ""))
+    rows = table_rows(ds) if "lock-exchange" in str(ds.attrs.get("case", "")) else []
+    table = markdown_table(rows) if rows else "No completed lock-exchange runs.\n"
+    study = ds.attrs.get("study", path.parent.name)
+    status = ", ".join(f"{k}: {v}" for k, v in _status_counts(ds).items())
+    md = [
+        f"# Study `{study}`\n",
+        f"{ds.attrs.get('description', '')}\n",
+        f"Runs: {status}.\n",
+        "## Measured numbers\n",
+        "Fr_H = U / sqrt(g' H) of the dense front; h/H is the dense current's mean depth "
+        f"over t* >= {DEPTH_FROM_T_STAR:g}. Theory: Shin, Dalziel & Linden (2004), h = D/2; "
+        "paper: its s = 0.91 values at 300 x 30 (SCHEME.md section 4).\n",
+        table,
+    ]
+    for title, png, error in sections:
+        md.append(f"## {title}\n")
+        md.append(f"![{title}]({png.name})\n" if png else f"Not drawn: {error}\n")
+    (out / "index.md").write_text("\n".join(md))
+    (out / "index.html").write_text(_html(str(study), md, sections, rows))
+    return out / "index.md"
+
+
+def _status_counts(ds: xr.Dataset) -> dict[str, int]:
+    values, counts = np.unique(ds.status.values.astype(str), return_counts=True)
+    return {str(v).split(":")[0]: int(c) for v, c in zip(values, counts, strict=True)}
+
+
+def _html(study: str, md: list[str], sections, rows: list[Row]) -> str:
+    parts = [
+        f"<html><head><meta charset='utf-8'><title>{html.escape(study)}</title>"
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
+        "table{border-collapse:collapse}td,th{border:1px solid #999;padding:2px 6px}"
+        "img{max-width:100%}</style></head><body>",
+        f"<h1>Study {html.escape(study)}</h1>",
+        f"<p>{html.escape(md[1])}</p>",
+        f"<p>{html.escape(md[2])}</p>",
+        "<h2>Measured numbers</h2>",
+        f"<p>{html.escape(md[4])}</p>",
+    ]
+    if rows:
+        header = [
+            "s",
+            "nx",
+            "D/H",
+            "Fr_H",
+            "Fr_H theory",
+            "Fr_H paper",
+            "h/H",
+            "h/H theory",
+            "front t*=2.55 (m)",
+            "paper",
+            "front t*=4.95 (m)",
+            "paper",
+        ]
+        parts.append("<table><tr>" + "".join(f"<th>{h}</th>" for h in header) + "</tr>")
+        for r in rows:
+            cells = [
+                f"{r.density_ratio:g}",
+                str(r.resolution),
+                f"{r.depth_ratio:g}",
+                _f(r.froude),
+                _f(r.froude_theory),
+                _f(r.froude_paper),
+                _f(r.depth_over_h),
+                _f(r.depth_over_h_theory),
+                _f(r.front[0]),
+                _f(r.front_paper[0]),
+                _f(r.front[1]),
+                _f(r.front_paper[1]),
+            ]
+            parts.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+        parts.append("</table>")
+    for title, png, error in sections:
+        parts.append(f"<h2>{html.escape(title)}</h2>")
+        if png:
+            data = base64.b64encode(png.read_bytes()).decode()
+            parts.append(f"<img alt='{html.escape(title)}' src='data:image/png;base64,{data}'>")
+        else:
+            parts.append(f"<p>Not drawn: {html.escape(error)}</p>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
