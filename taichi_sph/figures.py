@@ -98,7 +98,7 @@ def front_convergence(ds: xr.Dataset) -> plt.Figure:
         figsize=(4.2 * len(ratios), 3.4),
         constrained_layout=True,
     )
-    tank_depth = _tank_depth(ds)
+    depth = tank_depth(ds)
     for ax, s in zip(axes[0], ratios, strict=True):
         for nx in full.resolution.values:
             one = full.sel(density_ratio=s, resolution=nx)
@@ -109,7 +109,7 @@ def front_convergence(ds: xr.Dataset) -> plt.Figure:
         t = ds.t_star.values
         ax.plot(
             t,
-            float(shin_froude(depth_ratio)) * tank_depth * t,
+            float(shin_froude(depth_ratio)) * depth * t,
             "k--",
             lw=1,
             label=f"Shin et al. (Fr_H = {float(shin_froude(depth_ratio)):.3f})",
@@ -122,7 +122,7 @@ def front_convergence(ds: xr.Dataset) -> plt.Figure:
     return fig
 
 
-def _tank_depth(ds: xr.Dataset) -> float:
+def tank_depth(ds: xr.Dataset) -> float:
     """H from the profile grid (cell centres are symmetric in [0, H])."""
     return float(ds.z.max() + ds.z.min())
 
@@ -133,7 +133,7 @@ def depth_and_froude(ds: xr.Dataset, t_star_from: float = 3.0) -> plt.Figure:
     require(ds, ("current_depth", "froude_number", "status"), "the depth and Froude figure")
     lock_fraction = ds.depth_ratio
     depth = ds.current_depth.sel(current="dense").where(ds.t_star >= t_star_from).mean("t_star")
-    h_over_d = depth / (lock_fraction * _tank_depth(ds))
+    h_over_d = depth / (lock_fraction * tank_depth(ds))
     fr = ds.froude_number.sel(current="dense")
     a = np.linspace(0.05, 1.0, 100)
     fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.6), constrained_layout=True)

@@ -45,7 +45,7 @@ def table_rows(ds: xr.Dataset) -> list[Row]:
     figures.require(
         ds, ("froude_number", "current_depth", "front_position", "status"), "the report table"
     )
-    depth = _tank_depth(ds)
+    depth = figures.tank_depth(ds)
     rows = []
     for s in ds.density_ratio.values:
         for nx in ds.resolution.values:
@@ -91,10 +91,6 @@ def _paper_values(s: float, d: float) -> tuple[float, tuple[float, float]]:
         fronts = PAPER["front_half_depth"]
         return PAPER["speed_half_depth"] / g_reduced_h, (fronts[2.55], fronts[4.95])
     return float("nan"), nan2
-
-
-def _tank_depth(ds: xr.Dataset) -> float:
-    return float(ds.z.max() + ds.z.min())
 
 
 def _f(value: float, digits: int = 3) -> str:

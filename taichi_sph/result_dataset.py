@@ -91,6 +91,16 @@ VARIABLES: dict[str, dict[str, str]] = {
     "particle_density": {"long_name": "particle density", "units": "kg m-3"},
 }
 
+PARTICLE_VARIABLES = (
+    "particle_x",
+    "particle_z",
+    "particle_phase",
+    "particle_pressure",
+    "particle_speed",
+    "particle_density",
+)
+"""The per-particle snapshot variables (dimensions snapshot, particle)."""
+
 BIG_FIELDS = (
     "pressure",
     "dense_fraction",
@@ -229,14 +239,7 @@ def build_run_dataset(
     snapshot_times = np.asarray(record.snapshot_t_star, dtype=float)
     if snapshot_times.size:
         n_particles = max((len(s["particle_x"]) for s in record.snapshots.values()), default=0)
-        for name in (
-            "particle_x",
-            "particle_z",
-            "particle_phase",
-            "particle_pressure",
-            "particle_speed",
-            "particle_density",
-        ):
+        for name in PARTICLE_VARIABLES:
             if name == "particle_phase":
                 values = np.full((snapshot_times.size, n_particles), -1, dtype=np.int8)
             else:

@@ -42,16 +42,9 @@ import tomllib
 import xarray as xr
 
 from .config import ConfigError, SimulationConfig
+from .result_dataset import PARTICLE_VARIABLES
 
 STUDY_KEYS = {"description", "cost", "base", "axes", "extra"}
-PARTICLE_VARIABLES = (
-    "particle_x",
-    "particle_z",
-    "particle_phase",
-    "particle_pressure",
-    "particle_speed",
-    "particle_density",
-)
 STUDY_DIMS = ("density_ratio", "resolution", "depth_ratio")
 BUILT_IN_AXES = (
     "density",

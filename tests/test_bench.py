@@ -23,25 +23,9 @@ KEYS = {
 
 
 def test_bench_tiny_json_and_compare(tmp_path, capsys):
+    tiny = ["bench", "--nx", "40", "--steps", "3", "--threads", "1"]
     first = tmp_path / "first.json"
-    assert (
-        main(
-            [
-                "bench",
-                "--nx",
-                "40",
-                "--steps",
-                "3",
-                "--warmup",
-                "1",
-                "--threads",
-                "1",
-                "--json",
-                str(first),
-            ]
-        )
-        == 0
-    )
+    assert main([*tiny, "--warmup", "1", "--json", str(first)]) == 0
     rows = json.loads(first.read_text())["results"]
     assert len(rows) == 1 and set(rows[0]) == KEYS
     row = rows[0]
@@ -50,26 +34,7 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
     for key in KEYS - {"nx", "steps", "arch", "precision", "threads", "particles"}:
         assert row[key] > 0, key
     plot = tmp_path / "scaling.png"
-    assert (
-        main(
-            [
-                "bench",
-                "--nx",
-                "40",
-                "--steps",
-                "3",
-                "--warmup",
-                "0",
-                "--threads",
-                "1",
-                "--compare",
-                str(first),
-                "--plot",
-                str(plot),
-            ]
-        )
-        == 0
-    )
+    assert main([*tiny, "--warmup", "0", "--compare", str(first), "--plot", str(plot)]) == 0
     assert "vs reference" in capsys.readouterr().out
     assert plot.stat().st_size > 1000
 
