@@ -150,7 +150,10 @@ class SchemeConfig:
     name:
         Preset name recorded in results (``scheme`` attribute).
     smoothing_length_factor:
-        Initial ``h = factor * dp`` (1.5, Monaghan & Kajtar 2009).
+        ``eta`` in ``h = eta sqrt(m / rho)``, i.e. ``h = eta dp`` at rest density
+        (1.5, Monaghan & Kajtar 2009). ``h`` then evolves with the density
+        (SCHEME.md "Time integration") and is reset to ``eta sqrt(m/rho)`` after
+        each Shepard step, so the two never drift apart *(choice)*.
     pair_smoothing_length:
         ``"mean"``: ``h_ij = (h_i + h_j)/2`` *(choice)*; ``"max"``: ``max(h_i, h_j)``.
     sound_speed_factor:

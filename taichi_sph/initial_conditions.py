@@ -144,7 +144,7 @@ def build_initial_state(config: SimulationConfig) -> InitialState:
         rest_density=rest.astype(float),
         density=density,
         mass=mass.astype(float),
-        smoothing_length=np.full(x.shape, scheme.smoothing_length_factor * dp),
+        smoothing_length=scheme.smoothing_length_factor * np.sqrt(mass / density),
         boundary_position=boundary,
         boundary_is_gate=is_gate,
         boundary_mass=case.density_heavy * dp * dp,

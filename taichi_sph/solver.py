@@ -101,6 +101,7 @@ class Solver:
         dp = case.particle_spacing
         h0 = scheme.smoothing_length_factor * dp
         self.particle_spacing = dp
+        self.smoothing_length_factor = scheme.smoothing_length_factor
         self.initial_smoothing_length = h0
         self.max_smoothing_length = h0 * SMOOTHING_LENGTH_HEADROOM
         self.reference_pressure = self.state.reference_pressure
@@ -332,7 +333,12 @@ class Solver:
                         denominator += den
             self.fluid.scratch_density[i] = numerator / denominator
         for i in range(self.n_fluid):
-            self.fluid.density[i] = self.fluid.scratch_density[i]
+            rho = self.fluid.scratch_density[i]
+            self.fluid.density[i] = rho
+            # h = eta sqrt(m/rho): the smoothing length follows the filtered density
+            self.fluid.smoothing_length[i] = self.smoothing_length_factor * ti.sqrt(
+                self.fluid.mass[i] / rho
+            )
 
     @ti.kernel
     def _compute_time_step(self) -> float:
