@@ -50,7 +50,7 @@ def current_shapes(ds: xr.Dataset, t_star: float = SHAPE_T_STAR) -> plt.Figure:
         squeeze=False,
         sharex=True,
         sharey=True,
-        figsize=(4.5 * len(resolutions), 1.1 * len(ratios) + 0.8),
+        figsize=(4.5 * len(resolutions), 0.75 * len(ratios) + 0.7),
         constrained_layout=True,
     )
     for i, s in enumerate(ratios):

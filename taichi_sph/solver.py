@@ -148,26 +148,26 @@ class Solver:
         self._largest_h = ti.field(real, ())
 
         self.time = 0.0
-        """Simulated time since gate removal, s (negative never; settling is not timed)."""
+        """Simulated time since gate removal, s (settling steps are not timed)."""
         self.step_count = 0
         """Steps taken, settling included (sets the Shepard schedule)."""
         self.gate_removed = False
 
-        state_ = self.state
+        initial = self.state
         self.fluid.load(
-            position=state_.position,
-            velocity=np.zeros_like(state_.position),
-            transport_velocity=np.zeros_like(state_.position),
-            acceleration=np.zeros_like(state_.position),
-            density=state_.density,
-            rest_density=state_.rest_density,
+            position=initial.position,
+            velocity=np.zeros_like(initial.position),
+            transport_velocity=np.zeros_like(initial.position),
+            acceleration=np.zeros_like(initial.position),
+            density=initial.density,
+            rest_density=initial.rest_density,
             density_rate=np.zeros(n),
-            smoothing_length=state_.smoothing_length,
-            mass=state_.mass,
-            phase=state_.phase.astype(np.int32),
+            smoothing_length=initial.smoothing_length,
+            mass=initial.mass,
+            phase=initial.phase.astype(np.int32),
             particle_id=np.arange(n, dtype=np.int32),
         )
-        self._load_boundary(state_.boundary_position)
+        self._load_boundary(initial.boundary_position)
         self._sort_fluid()
         self._update_pressure()
         self._density_rate_and_xsph()
