@@ -25,21 +25,27 @@ from __future__ import annotations
 
 import io
 import itertools
+import json
 import math
-import multiprocessing
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomllib
 import xarray as xr
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 
 from .config import ConfigError, SimulationConfig
 from .result_dataset import PARTICLE_VARIABLES
@@ -235,30 +241,40 @@ class RunOutcome:
 
 
 def execute_point(run_id_: str, config_json: str, threads: int) -> RunOutcome:
-    """Run one point in this process and return its netCDF file as bytes.
+    """Run one point in a fresh Python process and return its netCDF file as bytes.
 
-    Used by both executors, so workers need no shared disk: the caller writes.
+    Used by both executors (the local one and dask workers, even multi-threaded
+    ones), so every run has its own Taichi runtime and workers need no shared
+    disk: the caller writes the file. A child that crashes or is killed makes a
+    failed outcome with the reason, not a lost study.
     """
-    import json
-
-    from .result_dataset import dataset_bytes
-    from .simulation import run
-
-    data = json.loads(config_json)
-    data["runtime"]["threads"] = threads
-    config = SimulationConfig.from_dict(data)
-    try:
-        result = run(config)
-    except Exception as error:  # a crash is recorded, the study goes on
-        return RunOutcome(run_id_, f"failed: {type(error).__name__}: {error}", 0.0, math.nan, b"")
-    ds = result.dataset
-    return RunOutcome(
-        run_id_,
-        result.status,
-        result.wall_seconds,
-        float(ds.froude_number.sel(current="dense")),
-        dataset_bytes(ds),
-    )
+    request = json.dumps({"config": json.loads(config_json), "threads": threads})
+    with tempfile.TemporaryDirectory(prefix="taichi-sph-run-") as folder:
+        out = Path(folder) / f"{run_id_}.nc"
+        child = subprocess.run(
+            [sys.executable, "-m", "taichi_sph.worker", str(out)],
+            input=request,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        lines = child.stdout.strip().splitlines()
+        if child.returncode != 0 or not lines or not out.is_file():
+            error = (child.stderr.strip().splitlines() or ["no output"])[-1]
+            how = (
+                f"killed by signal {-child.returncode}"
+                if child.returncode < 0
+                else f"exit code {child.returncode}"
+            )
+            return RunOutcome(run_id_, f"failed: worker {how}: {error}", 0.0, math.nan, b"")
+        summary = json.loads(lines[-1])
+        return RunOutcome(
+            run_id_,
+            summary["status"],
+            summary["wall_seconds"],
+            summary["froude_dense"],
+            out.read_bytes(),
+        )
 
 
 def run_file_complete(path: Path) -> bool:
@@ -298,10 +314,6 @@ class StudyProgress:
         self.stream.flush()
 
 
-def _local_executor(workers: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
-
-
 def _submit_all(
     points: Iterable[StudyPoint],
     workers: int,
@@ -330,7 +342,7 @@ def _submit_all(
             for future in as_completed(futures):
                 on_outcome(future.result())
         return
-    with _local_executor(workers) as pool:
+    with ThreadPoolExecutor(max_workers=workers) as pool:  # each task spawns its own process
         pending: set[Future] = {
             pool.submit(execute_point, p.run_id, p.config.to_json(), threads) for p in points
         }

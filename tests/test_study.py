@@ -163,7 +163,7 @@ def test_dask_cluster_gives_the_same_study_file_as_the_local_pool(tmp_path):
     path = tiny_study(tmp_path, '"case.nx" = [40, 60]')
     local = open_study(run_study(path, out=tmp_path / "local", progress=False)).load()
     with distributed.LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None
     ) as cluster:
         remote = open_study(
             run_study(
@@ -209,3 +209,16 @@ def test_list_and_show(capsys):
     assert "paper-convergence" in listing and "36000" in listing
     assert main(["study", "show", "paper-partial-depth"]) == 0
     assert "lock-exchange_s0.910_nx300_dh0.35" in capsys.readouterr().out
+
+
+def test_a_crashing_worker_is_recorded_and_the_study_goes_on(tmp_path):
+    # A point asking for CUDA on a machine without it makes its worker process
+    # exit with an error; the study records why and still finishes the others.
+    path = tiny_study(tmp_path, '"runtime.arch" = ["cpu", "cuda"]')
+    ds = open_study(run_study(path, out=tmp_path / "out", progress=False))
+    status = {str(a): str(ds.status.sel(arch=a).item()) for a in ds.arch.values}
+    if status["cuda"] == "completed":
+        pytest.skip("this machine has CUDA")
+    assert status["cpu"] == "completed"
+    assert status["cuda"].startswith("failed: worker exit code 1")
+    assert "not available" in status["cuda"]
