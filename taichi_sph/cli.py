@@ -143,6 +143,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=Path("results/run.nc"), help="result file (default %(default)s)"
     )
     run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.add_argument(
+        "--frames",
+        type=Path,
+        default=None,
+        help="also write a PNG of each snapshot into this folder as the run goes",
+    )
 
     study = commands.add_parser(
         "study",
@@ -270,7 +276,12 @@ def _run_command(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     check_writable(args.out)
     progress = None if args.quiet else Progress()
-    result = run(config, progress=progress)
+    frames = None
+    if args.frames is not None:
+        from .rendering import FrameWriter
+
+        frames = FrameWriter(config, args.frames)
+    result = run(config, progress=progress, on_snapshot=frames)
     path = write_dataset(result.dataset, args.out)
     ds = result.dataset
     fr = ds.froude_number.sel(current="dense").item()

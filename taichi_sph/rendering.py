@@ -96,6 +96,44 @@ def snapshot_figure(ds: xr.Dataset, t_star: float, colour: str = "phase") -> plt
     return fig
 
 
+def frame_dataset(config, t_star: float, arrays: dict[str, np.ndarray]) -> xr.Dataset:
+    """A one-snapshot dataset of particle arrays, enough for :func:`snapshot_figure`."""
+    case = config.case
+    data = {name: (("snapshot", "particle"), values[None, :]) for name, values in arrays.items()}
+    attrs = {
+        "case": case.name,
+        "density_light": case.density_light,
+        "density_heavy": case.density_heavy,
+        "density_ratio": case.density_ratio,
+        "depth_ratio": case.depth_ratio,
+        "nx": case.nx,
+        "nz": case.nz,
+        "tank_length": case.tank_length,
+        "tank_depth": case.tank_depth,
+        "particle_spacing": case.particle_spacing,
+        "lock_depth": case.lock_depth,
+    }
+    return xr.Dataset(data, coords={"snapshot": [t_star]}, attrs=attrs)
+
+
+class FrameWriter:
+    """Writes a PNG of each snapshot while a run goes (``taichi-sph run --frames DIR``)."""
+
+    def __init__(self, config, out_dir: str | os.PathLike, colour: str = "phase") -> None:
+        self.config = config
+        self.out_dir = Path(out_dir)
+        self.colour = colour
+        self.written: list[Path] = []
+
+    def __call__(self, t_star: float, arrays: dict[str, np.ndarray]) -> None:
+        fig = snapshot_figure(frame_dataset(self.config, t_star, arrays), t_star, self.colour)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        path = self.out_dir / f"frame_{self.colour}_t{t_star:05.2f}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        self.written.append(path)
+
+
 def save_snapshots(
     run_path: str | os.PathLike,
     out_dir: str | os.PathLike,

@@ -116,10 +116,16 @@ def time_scale_of(config: SimulationConfig) -> float:
     return config.case.time_scale
 
 
-def run(config: SimulationConfig, progress: ProgressCallback | None = None) -> RunResult:
+def run(
+    config: SimulationConfig,
+    progress: ProgressCallback | None = None,
+    on_snapshot: Callable[[float, dict[str, np.ndarray]], None] | None = None,
+) -> RunResult:
     """Run one case to ``config.output.t_star_end`` and return its dataset.
 
-    A run that goes unstable stops and returns what it has with
+    ``on_snapshot(t_star, particle_arrays)`` is called at each snapshot time as
+    the run goes (e.g. to write PNG frames). A run that goes unstable stops and
+    returns what it has with
     ``status = "failed: <reason>"``.
     """
     case = config.case
@@ -158,6 +164,8 @@ def run(config: SimulationConfig, progress: ProgressCallback | None = None) -> R
             record_output(record, snap, config, x_edges, z_edges)
             if t_star in snapshot_times:
                 record.snapshots[t_star] = particle_arrays(snap)
+                if on_snapshot is not None:
+                    on_snapshot(t_star, record.snapshots[t_star])
             if progress is not None:
                 progress("running", t_star, output_times[-1], solver.step_count)
     except SimulationError as error:

@@ -97,3 +97,34 @@ def test_dataset_without_particles_names_what_is_missing(run_file, tmp_path, cap
     xr.open_dataset(run_file).drop_vars(["particle_x"]).to_netcdf(stripped)
     assert main(["snapshot", str(stripped)]) == 2
     assert "lacks particle_x" in capsys.readouterr().err
+
+
+def test_a_run_writes_frames_as_it_goes(tmp_path):
+    frames = tmp_path / "frames"
+    assert (
+        main(
+            [
+                "run",
+                "lock-exchange",
+                "--nx",
+                "60",
+                "--settle-steps",
+                "30",
+                "--t-star-end",
+                "0.2",
+                "--snapshots",
+                "0,0.2",
+                "--frames",
+                str(frames),
+                "--quiet",
+                "--out",
+                str(tmp_path / "run.nc"),
+            ]
+        )
+        == 0
+    )
+    pngs = sorted(frames.glob("*.png"))
+    assert [p.name for p in pngs] == ["frame_phase_t00.00.png", "frame_phase_t00.20.png"]
+    image = mpimg.imread(pngs[-1])
+    assert colour_share(image, PHASE_COLOURS[0]) > 0.01
+    assert colour_share(image, PHASE_COLOURS[1]) > 0.01
