@@ -40,6 +40,11 @@ class FluidParticles:
         self._carried = [getattr(self, name) for name in carried]
         self._scratch = [getattr(self, f"_{name}_scratch") for name in carried]
 
+    def carried_fields(self) -> dict:
+        """The fields that carry state from step to step, by name."""
+        names = self.VECTORS + self.SCALARS + ("phase", "particle_id")
+        return dict(zip(names, self._carried, strict=True))
+
     def reorder(self, order) -> None:
         """Permute every carried field so that slot ``k`` holds particle ``order[k]``."""
         self._reorder(order)

@@ -152,6 +152,8 @@ class Solver:
         self.step_count = 0
         """Steps taken, settling included (sets the Shepard schedule)."""
         self.gate_removed = False
+        self.settled_steps = 0
+        """Damped settling steps taken (sets the damping schedule)."""
 
         initial = self.state
         self.fluid.load(
@@ -450,15 +452,19 @@ class Solver:
             raise SimulationError(f"time step collapsed to {dt!r} s at step {self.step_count}")
         return dt
 
-    def settle(self, steps: int | None = None, callback=None, check_every: int = 200) -> None:
+    def settle(self, until: int | None = None, callback=None, check_every: int = 200) -> None:
         """Damped settling against the walls with the gate in place (SCHEME.md "Start-up").
 
-        ``callback(done, total)`` is called every ``check_every`` steps.
+        Continues from the settling steps already taken up to ``until`` (default:
+        all ``settle_steps``); ``callback(done, total)`` is called every
+        ``check_every`` steps.
         """
-        total = self.config.scheme.settle_steps if steps is None else steps
+        total = self.config.scheme.settle_steps
+        stop = total if until is None else min(until, total)
         initial = self.config.scheme.settle_damping
-        for k in range(total):
+        for k in range(self.settled_steps, stop):
             self.step(self._checked_time_step(), settling_damping(k, total, initial))
+            self.settled_steps = k + 1
             if (k + 1) % check_every == 0 or k + 1 == total:
                 self.check_health()
                 if callback is not None:
@@ -510,6 +516,29 @@ class Solver:
             raise SimulationError(
                 f"smoothing length grew past {SMOOTHING_LENGTH_HEADROOM} h0 {where}"
             )
+
+    # ------------------------------------------------------------ restart
+    def save_state(self) -> dict[str, np.ndarray]:
+        """Everything the next step depends on, in the particles' current slot order
+        (so a restored solver continues bit for bit), as numpy arrays."""
+        state = {name: field.to_numpy() for name, field in self.fluid.carried_fields().items()}
+        state["cell_start"] = self.grid.cell_start.to_numpy()
+        state["boundary_position"] = self.boundary.position.to_numpy()[: self.boundary.n]
+        state["time"] = np.array(self.time, dtype=np.float64)
+        state["counters"] = np.array(
+            [self.step_count, self.settled_steps, int(self.gate_removed)], dtype=np.int64
+        )
+        return state
+
+    def restore_state(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`save_state` of a solver with the same configuration."""
+        for name, field in self.fluid.carried_fields().items():
+            field.from_numpy(state[name])
+        self.grid.cell_start.from_numpy(state["cell_start"])
+        self._load_boundary(state["boundary_position"].astype(float))
+        self.time = float(state["time"])
+        self.step_count, self.settled_steps, gate = (int(v) for v in state["counters"])
+        self.gate_removed = bool(gate)
 
     # ---------------------------------------------------------------- output
     def snapshot(self) -> Snapshot:

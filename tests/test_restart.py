@@ -1,0 +1,45 @@
+"""A solver restored from its saved state continues bit for bit (the basis of
+checkpoint and restart): across a Shepard step, gate removal and output times."""
+
+import numpy as np
+
+from taichi_sph.solver import Solver
+
+from .helpers import small_config
+
+CONFIG = small_config(case={"nx": 40}, scheme={"settle_steps": 60})
+
+
+def finish(solver: Solver) -> bytes:
+    solver.settle()
+    if not solver.gate_removed:
+        solver.remove_gate()
+    for t in (0.05, 0.1):
+        if solver.time < t:
+            solver.advance_to(t)
+    snap = solver.snapshot()
+    return b"".join(a.tobytes() for a in (snap.x, snap.z, snap.u, snap.w, snap.density))
+
+
+def test_restore_during_settling_is_bitwise_identical():
+    reference = finish(Solver(CONFIG))
+    first = Solver(CONFIG)
+    first.settle(until=45)  # past the Shepard step at 40, before the one at 80
+    state = {k: np.copy(v) for k, v in first.save_state().items()}
+    second = Solver(CONFIG)
+    second.restore_state(state)
+    assert second.step_count == 45 and second.settled_steps == 45
+    assert finish(second) == reference
+
+
+def test_restore_after_gate_removal_is_bitwise_identical():
+    reference = finish(Solver(CONFIG))
+    first = Solver(CONFIG)
+    first.settle()
+    first.remove_gate()
+    first.advance_to(0.05)
+    second = Solver(CONFIG)
+    second.restore_state(first.save_state())
+    assert second.gate_removed and second.time == 0.05
+    assert second.n_boundary == first.n_boundary
+    assert finish(second) == reference
