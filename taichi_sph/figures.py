@@ -28,8 +28,14 @@ def require(ds: xr.Dataset, names: tuple[str, ...], what: str) -> None:
         raise ConfigError(f"the dataset lacks {', '.join(missing)} needed for {what}")
 
 
-def _completed(ds: xr.Dataset) -> xr.DataArray:
-    return ds.status == "completed"
+def completed_points(ds: xr.Dataset):
+    """Yield ``(density_ratio, resolution, depth_ratio, one_run)`` for completed runs."""
+    for s in ds.density_ratio.values:
+        for nx in ds.resolution.values:
+            for d in ds.depth_ratio.values:
+                one = ds.sel(density_ratio=s, resolution=nx, depth_ratio=d)
+                if str(one.status.values) == "completed":
+                    yield float(s), int(nx), float(d), one
 
 
 def _full_depth(ds: xr.Dataset) -> xr.Dataset:
@@ -222,15 +228,10 @@ def static_interface(ds: xr.Dataset) -> plt.Figure:
         "the static-interface figure",
     )
     fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.4), constrained_layout=True)
-    for s in ds.density_ratio.values:
-        for nx in ds.resolution.values:
-            for d in ds.depth_ratio.values:
-                one = ds.sel(density_ratio=s, resolution=nx, depth_ratio=d)
-                if str(one.status.values) != "completed":
-                    continue
-                label = f"s = {s:g}, {nx} x {nx // 10}"
-                left.plot(one.time, one.interface_rms_departure * 1000, label=label)
-                right.plot(one.time, one.crossed_fraction * 100, label=label)
+    for s, nx, _, one in completed_points(ds):
+        label = f"s = {s:g}, {nx} x {nx // 10}"
+        left.plot(one.time, one.interface_rms_departure * 1000, label=label)
+        right.plot(one.time, one.crossed_fraction * 100, label=label)
     left.set_ylabel("RMS interface departure (mm)")
     right.set_ylabel("particles across the interface (%)")
     for ax in (left, right):

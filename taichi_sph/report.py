@@ -47,36 +47,30 @@ def table_rows(ds: xr.Dataset) -> list[Row]:
     )
     depth = figures.tank_depth(ds)
     rows = []
-    for s in ds.density_ratio.values:
-        for nx in ds.resolution.values:
-            for d in ds.depth_ratio.values:
-                one = ds.sel(density_ratio=s, resolution=nx, depth_ratio=d)
-                if str(one.status.values) != "completed":
-                    continue
-                mean_depth = float(
-                    one.current_depth.sel(current="dense")
-                    .where(ds.t_star >= DEPTH_FROM_T_STAR)
-                    .mean()
-                )
-                fronts = tuple(
-                    float(one.front_position.sel(current="dense").sel(t_star=t, method="nearest"))
-                    for t in TABLE_T_STAR
-                )
-                paper_fr, paper_front = _paper_values(float(s), float(d))
-                rows.append(
-                    Row(
-                        float(s),
-                        int(nx),
-                        float(d),
-                        float(one.froude_number.sel(current="dense")),
-                        float(shin_froude(float(d))),
-                        paper_fr,
-                        mean_depth / depth,
-                        0.5 * float(d),
-                        fronts,
-                        paper_front,
-                    )
-                )
+    for s, nx, d, one in figures.completed_points(ds):
+        mean_depth = float(
+            one.current_depth.sel(current="dense").where(ds.t_star >= DEPTH_FROM_T_STAR).mean()
+        )
+        fronts = tuple(
+            float(one.front_position.sel(current="dense").sel(t_star=t, method="nearest"))
+            for t in TABLE_T_STAR
+        )
+        paper_fr, paper_front = _paper_values(s, d)
+        froude = float(one.froude_number.sel(current="dense"))
+        rows.append(
+            Row(
+                s,
+                nx,
+                d,
+                froude,
+                float(shin_froude(d)),
+                paper_fr,
+                mean_depth / depth,
+                0.5 * d,
+                fronts,
+                paper_front,
+            )
+        )
     return rows
 
 
