@@ -343,25 +343,19 @@ def _submit_all(
                 on_outcome(future.result())
         return
     with ThreadPoolExecutor(max_workers=workers) as pool:  # each task spawns its own process
-        pending: set[Future] = {
-            pool.submit(execute_point, p.run_id, p.config.to_json(), threads) for p in points
+        ids = {
+            pool.submit(execute_point, p.run_id, p.config.to_json(), threads): p.run_id
+            for p in points
         }
-        ids = {f: p.run_id for f, p in zip(pending, points, strict=False)}
+        pending: set[Future] = set(ids)
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
                 try:
-                    on_outcome(future.result())
-                except Exception as error:  # the worker process died
-                    on_outcome(
-                        RunOutcome(
-                            ids.get(future, "?"),
-                            f"failed: worker died: {error}",
-                            0.0,
-                            math.nan,
-                            b"",
-                        )
-                    )
+                    outcome = future.result()
+                except Exception as error:  # e.g. the child could not be started
+                    outcome = RunOutcome(ids[future], f"failed: {error}", 0.0, math.nan, b"")
+                on_outcome(outcome)
 
 
 def run_study(
