@@ -1,0 +1,51 @@
+"""Spurious speeds in a single-fluid tank at rest, near and away from the walls.
+
+python validation/tank_noise.py --gap 1.75 --nx 40 --length 0.4 --settle 3000
+"""
+
+import argparse
+
+import numpy as np
+
+from taichi_sph.config import CaseConfig, SchemeConfig, SimulationConfig
+from taichi_sph.solver import Solver
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--gap", type=float, default=1.75, help="wall_gap, dp")
+    parser.add_argument("--nx", type=int, default=40)
+    parser.add_argument("--length", type=float, default=0.4, help="tank length, m")
+    parser.add_argument("--settle", type=int, default=3000)
+    parser.add_argument("--damping", type=float, default=SchemeConfig().settle_damping)
+    args = parser.parse_args()
+    config = SimulationConfig(
+        case=CaseConfig(name="tank", nx=args.nx, tank_length=args.length),
+        scheme=SchemeConfig(
+            settle_steps=args.settle, wall_gap=args.gap, settle_damping=args.damping
+        ),
+    )
+    solver = Solver(config)
+    dp, walls = config.case.particle_spacing, solver.walls
+    solver.settle()
+    solver.remove_gate()
+    print("time (s) | rms speed (m/s): all, > 4 dp from walls, > 7 dp from walls")
+    for _ in range(6):
+        solver.advance_to(solver.time + 500 * solver.time_step())
+        snap = solver.snapshot()
+        speed = np.hypot(snap.u, snap.w)
+        distance = (
+            np.minimum.reduce(
+                [snap.z - walls.bed, walls.lid - snap.z, snap.x - walls.left, walls.right - snap.x]
+            )
+            / dp
+        )
+        rms = [
+            np.sqrt(np.mean(speed[mask] ** 2))
+            for mask in (distance > -1, distance > 4, distance > 7)
+        ]
+        print(f"{solver.time:8.2f} | {rms[0]:.4f} {rms[1]:.4f} {rms[2]:.4f}")
+
+
+if __name__ == "__main__":
+    main()
