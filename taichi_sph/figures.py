@@ -25,7 +25,8 @@ def require(ds: xr.Dataset, names: tuple[str, ...], what: str) -> None:
     """ConfigError naming the variables ``what`` needs and ``ds`` lacks."""
     missing = [n for n in names if n not in ds.variables]
     if missing:
-        raise ConfigError(f"the dataset lacks {', '.join(missing)} needed for {what}")
+        source = ds.encoding.get("source", "the dataset")
+        raise ConfigError(f"{source} lacks {', '.join(missing)} needed for {what}")
 
 
 def completed_points(ds: xr.Dataset):

@@ -15,6 +15,7 @@ import xarray as xr  # noqa: E402
 from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 from .config import ConfigError  # noqa: E402
+from .figures import require  # noqa: E402
 
 PHASE_COLOURS = {0: "#4a90d9", 1: "#c0392b", 2: "#7f7f7f"}
 """Light fluid blue, dense fluid red, boundary grey."""
@@ -28,13 +29,6 @@ BENJAMIN_DEPTH = 0.347
 """Benjamin's (1968) maximum-dissipation current depth, as a fraction of the lock depth."""
 FIGURE_WIDTH = 12.0
 """Inches; the tank is drawn at equal aspect across this width."""
-
-
-def _require(ds: xr.Dataset, names: tuple[str, ...], what: str) -> None:
-    missing = [n for n in names if n not in ds.variables]
-    if missing:
-        source = ds.encoding.get("source", "the dataset")
-        raise ConfigError(f"{source} lacks {', '.join(missing)} needed for {what}")
 
 
 def case_title(ds: xr.Dataset) -> str:
@@ -53,7 +47,7 @@ def snapshot_figure(ds: xr.Dataset, t_star: float, colour: str = "phase") -> plt
     if colour not in COLOUR_FIELDS:
         raise ConfigError(f"colour must be one of {', '.join(COLOUR_FIELDS)}, got {colour!r}")
     variable, label, units = COLOUR_FIELDS[colour]
-    _require(ds, ("particle_x", "particle_z", "particle_phase", variable), "a snapshot")
+    require(ds, ("particle_x", "particle_z", "particle_phase", variable), "a snapshot")
     if "snapshot" not in ds.dims or ds.sizes["snapshot"] == 0:
         raise ConfigError("the run stored no particle snapshots")
     snap = ds.sel(snapshot=t_star, method="nearest")
@@ -144,7 +138,7 @@ def save_snapshots(
     """Render one snapshot (nearest ``t_star``) or all of them to PNG files; with
     ``movie``, also an animated GIF of all snapshots. Returns the files written."""
     with xr.open_dataset(run_path, engine="netcdf4") as ds:
-        _require(ds, ("particle_x", "particle_z", "particle_phase"), "snapshots")
+        require(ds, ("particle_x", "particle_z", "particle_phase"), "snapshots")
         ds = ds.load()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
