@@ -16,12 +16,14 @@ from .config import (
     ARCHES,
     CASES,
     PRECISIONS,
+    SCHEME_PRESETS,
     CaseConfig,
     ConfigError,
     OutputConfig,
     RuntimeConfig,
     SchemeConfig,
     SimulationConfig,
+    scheme_preset,
 )
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -132,10 +134,16 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--settle-steps",
         type=int,
-        default=defaults_scheme.settle_steps,
-        help="damped settling steps before gate removal (default %(default)s)",
+        default=None,
+        help="damped settling steps before gate removal (default: the scheme's, "
+        f"{defaults_scheme.settle_steps} for paper)",
     )
-    run.add_argument("--scheme", choices=("paper",), default="paper", help="scheme preset")
+    run.add_argument(
+        "--scheme",
+        choices=tuple(SCHEME_PRESETS),
+        default="paper",
+        help="scheme preset: paper (the paper's) or improved (docs/validation.md)",
+    )
     run.add_argument("--arch", choices=ARCHES, default="cpu")
     run.add_argument("--precision", choices=PRECISIONS, default="f32")
     run.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
@@ -246,7 +254,10 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
         )
     return SimulationConfig(
         case=case,
-        scheme=SchemeConfig(name=args.scheme, settle_steps=args.settle_steps),
+        scheme=scheme_preset(
+            args.scheme,
+            **({} if args.settle_steps is None else {"settle_steps": args.settle_steps}),
+        ),
         runtime=RuntimeConfig(arch=args.arch, precision=args.precision, threads=args.threads),
         output=OutputConfig(
             t_star_end=args.t_star_end,

@@ -17,6 +17,7 @@ from typing import Any, get_args, get_origin, get_type_hints
 CASES = ("lock-exchange", "static", "tank")
 ARCHES = ("cpu", "cuda", "vulkan")
 PRECISIONS = ("f32", "f64")
+WALL_MODELS = ("repulsive", "dummy")
 MIN_NX = 20
 """Smallest accepted resolution: 20 x 2 particles, enough for a neighbour sum
 (a kernel support of 3 particle spacings) but far too coarse for physics."""
@@ -148,7 +149,9 @@ class SchemeConfig:
     Attributes
     ----------
     name:
-        Preset name recorded in results (``scheme`` attribute).
+        Preset name recorded in results (``scheme`` attribute). A configuration
+        read from a dict or file starts from that preset's values
+        (:data:`SCHEME_PRESETS`); build one in Python with :func:`scheme_preset`.
     smoothing_length_factor:
         ``eta`` in ``h = eta sqrt(m / rho)``, i.e. ``h = eta dp`` at rest density
         (1.5, Monaghan & Kajtar 2009). ``h`` then evolves with the density
@@ -181,14 +184,48 @@ class SchemeConfig:
         ``"gap-corrected"``: ``r/(|r| (|r| - db))`` with ``db = dp/beta``.
     boundary_viscosity:
         Add ``- m_b Pi_ib grad W_ib`` on walls (off: frictionless bed) *(choice)*.
+    wall_model:
+        ``"repulsive"``: the paper's lines of Monaghan-Kajtar boundary particles;
+        ``"dummy"``: fixed layers of dummy wall particles on the fluid lattice,
+        covering the kernel support, whose pressure is extrapolated from the
+        fluid with the hydrostatic correction (Adami, Hu & Adams 2012; module
+        :mod:`taichi_sph.wall_boundary`). Dummy walls join the continuity and
+        pressure sums (free slip: no viscosity or XSPH with them), so a particle
+        beside a wall sees a whole kernel. The gate stays a repulsive line.
     wall_gap:
-        Distance from each outer wall line to the nearest particle row at start,
-        in units of ``dp`` *(choice, calibrated: 1.75)*. The paper's lattice
+        Distance from each repulsive outer wall line to the nearest particle row
+        at start, in units of ``dp`` *(choice, calibrated: 1.75)*. With dummy
+        walls the wall plane is half a spacing outside the outermost rows (the
+        paper's lattice) and ``wall_gap`` is unused. The paper's lattice
         starts 0.5 dp from the walls; with this wall force that squeezes a
         closed tank until its pressure is about 5 rho g H everywhere, lets
         particles leak through the bed at 100 x 10, and slows the current to
         Fr = 0.07; at 1.75 dp the settled tank is hydrostatic (bed pressure
         1.0 rho g H). Measurements: ``docs/wall-calibration.md``.
+    density_diffusion:
+        ``delta`` of the delta-SPH density diffusion term
+        ``delta h c0 sum_j psi_ij . grad W_ij V_j`` (Molteni & Colagrossi 2009,
+        with the hydrostatic part of the density difference removed, Fourtakas
+        et al. 2019), restricted to same-phase pairs so the density jump across
+        the interface is not diffused; 0 (the paper's) turns it off, 0.1 is usual.
+    background_pressure:
+        ``p_b`` added to every pressure in the momentum equation, in units of
+        ``rho_heavy g H`` (0: the paper's). It leaves the pressure gradient
+        unchanged but keeps the pressure positive under a lid, where the Tait
+        pressure fluctuates about zero: a negative dummy-wall pressure would pull
+        particles into the wall. Reported pressures exclude it.
+    pressure_gradient:
+        Pair form of the pressure force: ``"monaghan"``, ``p_i/rho_i^2 +
+        p_j/rho_j^2`` (the paper's), or ``"multiphase"``, ``(p_i + p_j)/(rho_i
+        rho_j)`` (Colagrossi & Landrini 2003). Across the interface the first
+        turns a uniform pressure ``p`` into a spurious normal force of order
+        ``(1 - s) p / (rho dp)``; the second exerts none.
+    particle_shifting:
+        ``A`` of the Fickian particle shift ``dr = -A h |v| dt grad C`` applied
+        each step (Lind et al. 2012; at most 0.1 dp a step), which keeps the
+        particles of a sheared flow evenly spread; 0 (the paper's) turns it off,
+        2 is Lind's value. Meant for a lid: at a free surface it would push
+        particles outwards.
     xsph_eps:
         XSPH coefficient ``eps`` (0.5).
     shepard_interval:
@@ -223,7 +260,12 @@ class SchemeConfig:
     boundary_kernel_normalisation: str = "unit-integral"
     boundary_force_form: str = "inverse-distance"
     boundary_viscosity: bool = False
+    wall_model: str = "repulsive"
     wall_gap: float = 1.75
+    density_diffusion: float = 0.0
+    background_pressure: float = 0.0
+    pressure_gradient: str = "monaghan"
+    particle_shifting: float = 0.0
     xsph_eps: float = 0.5
     shepard_interval: int = 40
     courant_factor: float = 1.0
@@ -234,6 +276,10 @@ class SchemeConfig:
     max_density_deviation: float = 0.1
 
     def __post_init__(self) -> None:
+        _require(
+            self.name in SCHEME_PRESETS,
+            f"unknown scheme {self.name!r}; known schemes: {', '.join(SCHEME_PRESETS)}",
+        )
         _require(self.smoothing_length_factor > 0, "smoothing_length_factor must be positive")
         _require(
             self.pair_smoothing_length in ("mean", "max"),
@@ -256,6 +302,26 @@ class SchemeConfig:
             "boundary_force_form must be 'inverse-distance' or 'gap-corrected', got "
             f"{self.boundary_force_form!r}",
         )
+        _require(
+            self.wall_model in WALL_MODELS,
+            f"wall_model must be one of {', '.join(WALL_MODELS)}, got {self.wall_model!r}",
+        )
+        _require(
+            0 <= self.density_diffusion <= 1,
+            f"density_diffusion must lie in [0, 1], got {self.density_diffusion}",
+        )
+        _require(
+            self.background_pressure >= 0,
+            f"background_pressure must be >= 0 (rho g H), got {self.background_pressure}",
+        )
+        _require(
+            self.pressure_gradient in ("monaghan", "multiphase"),
+            f"pressure_gradient must be 'monaghan' or 'multiphase', got {self.pressure_gradient!r}",
+        )
+        _require(
+            self.particle_shifting >= 0,
+            f"particle_shifting must be >= 0, got {self.particle_shifting}",
+        )
         _require(0 < self.wall_gap <= 3, f"wall_gap must lie in (0, 3] dp, got {self.wall_gap}")
         _require(0 <= self.xsph_eps <= 1, f"xsph_eps must lie in [0, 1], got {self.xsph_eps}")
         _require(self.shepard_interval >= 0, "shepard_interval must be >= 0")
@@ -270,6 +336,33 @@ class SchemeConfig:
         _require(self.settle_steps >= 0, "settle_steps must be >= 0")
         _require(0 <= self.settle_damping < 1, "settle_damping must lie in [0, 1)")
         _require(self.max_density_deviation > 0, "max_density_deviation must be positive")
+
+
+SCHEME_PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "improved": {
+        "wall_model": "dummy",
+        "background_pressure": 0.2,
+        "pressure_gradient": "multiphase",
+        "particle_shifting": 2.0,
+        "settle_steps": 0,
+    },
+}
+"""Named schemes: the fields in which each differs from :class:`SchemeConfig`'s
+defaults (the paper's). ``improved`` is chosen by measurement (``docs/validation.md``):
+dummy walls remove the wall layers' half kernel, the multiphase pressure form
+removes the spurious interface force, a small background pressure keeps the
+pressure under the lid positive, particle shifting keeps the sheared layers
+evenly spread, and a hydrostatic lattice against dummy walls needs no settling."""
+
+
+def scheme_preset(name: str, **overrides: Any) -> SchemeConfig:
+    """The preset ``name`` (see :data:`SCHEME_PRESETS`), with some fields overridden."""
+    _require(
+        name in SCHEME_PRESETS,
+        f"unknown scheme {name!r}; known schemes: {', '.join(SCHEME_PRESETS)}",
+    )
+    return SchemeConfig(**{**SCHEME_PRESETS[name], "name": name, **overrides})
 
 
 @dataclass(frozen=True)
@@ -394,6 +487,8 @@ def _section_from_dict(section_type: type, data: Any, section: str) -> Any:
     )
     hints = get_type_hints(section_type)
     values = {key: _coerce(value, hints[key], f"{section}.{key}") for key, value in data.items()}
+    if section_type is SchemeConfig:
+        return scheme_preset(values.pop("name", "paper"), **values)
     return section_type(**values)
 
 

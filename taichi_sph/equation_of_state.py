@@ -27,6 +27,12 @@ def sound_speed(rho, rest_density, b, gamma):
     return c0 * ti.pow(rho / rest_density, 0.5 * (gamma - 1.0))
 
 
+@ti.func
+def density_from_pressure(p, rest_density, b, gamma):
+    """Inverse Tait law: the density at pressure ``p``, kg m-3."""
+    return rest_density * ti.pow(ti.max(1.0 + p / b, 0.0), 1.0 / gamma)
+
+
 def pressure_np(rho: np.ndarray, rest_density: np.ndarray, b: float, gamma: float) -> np.ndarray:
     """numpy twin of :func:`pressure`, Pa."""
     return b * (np.power(np.asarray(rho) / rest_density, gamma) - 1.0)

@@ -2,13 +2,17 @@
 
 Fluid particles sit on a square lattice of spacing ``dp`` with cell centres at
 ``((i + 1/2) dp, (k + 1/2) dp)``, so the fluid fills ``[0, L] x [0, H]``. The
-outer wall lines sit ``wall_gap * dp`` outside the outermost rows (the paper's
-lattice: half a spacing, i.e. on ``x = 0, L`` and ``z = 0, H``). The gate is a
-line of boundary particles at ``x = L/2``.
+repulsive outer wall lines sit ``wall_gap * dp`` outside the outermost rows
+(the paper's lattice: half a spacing, i.e. on ``x = 0, L`` and ``z = 0, H``).
+Dummy walls (``wall_model = "dummy"``) continue the fluid lattice outside the
+wall planes ``x = 0, L``, ``z = 0`` (and ``z = H`` under a lid) for as many
+layers as the kernel support needs. The gate is always a line of repulsive
+boundary particles at ``x = L/2``.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -52,6 +56,8 @@ class InitialState:
     boundary_position: np.ndarray
     boundary_is_gate: np.ndarray
     boundary_mass: float
+    wall_position: np.ndarray
+    """Dummy wall particles (empty for repulsive walls), m, shape (n, 2)."""
     walls: Walls
     reference_pressure: float
     sound_speed: float
@@ -90,6 +96,31 @@ def _line(start: tuple[float, float], end: tuple[float, float], spacing: float) 
     return (1 - s) * np.asarray(start) + s * np.asarray(end)
 
 
+SMOOTHING_LENGTH_HEADROOM = 1.15
+"""Neighbour cells are ``2 h0 * headroom`` wide; a run fails if any ``h`` grows past it."""
+
+
+def dummy_wall_layers(config: SimulationConfig) -> int:
+    """Layers of dummy particles that cover the kernel support ``2 h`` for every
+    ``h`` the neighbour cells allow (``h <= headroom * eta * dp``)."""
+    return math.ceil(2.0 * SMOOTHING_LENGTH_HEADROOM * config.scheme.smoothing_length_factor)
+
+
+def dummy_wall_particles(config: SimulationConfig, layers: int) -> np.ndarray:
+    """Lattice sites within ``layers`` spacings outside the tank's walls, m.
+
+    The side walls rise to the lid (closing the corners), or to ``1.5 H`` for a
+    free surface.
+    """
+    case = config.case
+    dp, nx, nz = case.particle_spacing, case.nx, case.nz
+    top_rows = nz + layers if case.lid else math.ceil(1.5 * nz)
+    i, k = np.meshgrid(np.arange(-layers, nx + layers), np.arange(-layers, top_rows))
+    i, k = i.ravel(), k.ravel()
+    outside = (i < 0) | (i >= nx) | (k < 0) | (k >= nz if case.lid else False)
+    return np.stack([(i[outside] + 0.5) * dp, (k[outside] + 0.5) * dp], axis=1)
+
+
 def build_initial_state(config: SimulationConfig) -> InitialState:
     """Lay out fluid and boundary particles for ``config.case``."""
     case, scheme = config.case, config.scheme
@@ -116,21 +147,27 @@ def build_initial_state(config: SimulationConfig) -> InitialState:
         density = rest.astype(float)
     mass = rest * dp * dp
 
-    offset = (scheme.wall_gap - 0.5) * dp
+    dummy = scheme.wall_model == "dummy"
+    offset = 0.0 if dummy else (scheme.wall_gap - 0.5) * dp
     left, right, bed = -offset, length + offset, -offset
     lid = depth + offset if case.lid else None
     top = lid if lid is not None else 1.5 * depth
     db = dp / scheme.boundary_beta
-    walls = [
-        _line((left, bed), (right, bed), db),
-        _line((left, bed), (left, top), db)[1:],
-        _line((right, bed), (right, top), db)[1:],
-    ]
-    if lid is not None:
-        walls[1] = walls[1][:-1]
-        walls[2] = walls[2][:-1]
-        walls.append(_line((left, lid), (right, lid), db))
-    outer = np.concatenate(walls)
+    if dummy:
+        outer = np.zeros((0, 2))
+        wall_position = dummy_wall_particles(config, dummy_wall_layers(config))
+    else:
+        walls = [
+            _line((left, bed), (right, bed), db),
+            _line((left, bed), (left, top), db)[1:],
+            _line((right, bed), (right, top), db)[1:],
+        ]
+        if lid is not None:
+            walls[1] = walls[1][:-1]
+            walls[2] = walls[2][:-1]
+            walls.append(_line((left, lid), (right, lid), db))
+        outer = np.concatenate(walls)
+        wall_position = np.zeros((0, 2))
     if case.name == "lock-exchange":
         gate = _line((0.5 * length, bed), (0.5 * length, top), db)[1:-1]
     else:
@@ -148,6 +185,7 @@ def build_initial_state(config: SimulationConfig) -> InitialState:
         boundary_position=boundary,
         boundary_is_gate=is_gate,
         boundary_mass=case.density_heavy * dp * dp,
+        wall_position=wall_position,
         walls=Walls(left=left, right=right, bed=bed, lid=lid, top=top),
         reference_pressure=b,
         sound_speed=sound_speed,

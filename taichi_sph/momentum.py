@@ -13,10 +13,21 @@ def density_rate(mass_j, v_ij, grad_w):
     return mass_j * v_ij.dot(grad_w)
 
 
+MONAGHAN = 0
+MULTIPHASE = 1
+PRESSURE_GRADIENTS = {"monaghan": MONAGHAN, "multiphase": MULTIPHASE}
+
+
 @ti.func
-def pressure_term(p_i, rho_i, p_j, rho_j):
-    """``p_i/rho_i^2 + p_j/rho_j^2`` of the momentum equation, m5 kg-1 s-2."""
-    return p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j)
+def pressure_term(p_i, rho_i, p_j, rho_j, form: ti.template()):
+    """Pressure part of the momentum pair term, m5 kg-1 s-2: ``p_i/rho_i^2 +
+    p_j/rho_j^2`` (``MONAGHAN``, the paper's) or ``(p_i + p_j)/(rho_i rho_j)``
+    (``MULTIPHASE``, Colagrossi & Landrini 2003), which exerts no force from a
+    uniform pressure across a density jump."""
+    value = p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j)
+    if ti.static(form == MULTIPHASE):
+        value = (p_i + p_j) / (rho_i * rho_j)
+    return value
 
 
 @ti.func
@@ -58,6 +69,41 @@ def tensile_term(r_i, r_j, w_ratio, exponent: ti.template()):
 def xsph_correction(mass_j, rho_i, rho_j, v_i, v_j, w):
     """XSPH: ``(m_j / rho_bar_ij) (v_j - v_i) W_ij`` (times ``eps`` by the caller), m s-1."""
     return mass_j / (0.5 * (rho_i + rho_j)) * (v_j - v_i) * w
+
+
+@ti.func
+def density_diffusion(delta, h, c0, rho_i, rho_j, hydrostatic_jump, volume_j, r_ij, r, grad_w):
+    """delta-SPH diffusion ``2 delta h c0 (rho_j - rho_i - drho^H_ji) (r_ji . grad_i W_ij)
+    V_j / |r_ij|^2`` (Molteni & Colagrossi 2009) with the hydrostatic part of the
+    difference removed (Fourtakas et al. 2019): ``drho^H_ji`` is the Tait density
+    jump of ``i``'s phase over ``z_i - z_j`` under hydrostatic pressure, from the
+    caller (its linearisation ``rho0 g dz / c0^2`` is 3 % off at the bed when
+    c0 = 10 v_max), kg m-3 s-1."""
+    return (
+        -2.0
+        * delta
+        * h
+        * c0
+        * (rho_j - rho_i - hydrostatic_jump)
+        * r_ij.dot(grad_w)
+        / (r * r)
+        * volume_j
+    )
+
+
+MAX_SHIFT = 0.1
+"""Largest particle shift per step, in particle spacings *(choice)*."""
+
+
+@ti.func
+def particle_shift(coefficient, h, speed, dt, concentration_gradient, max_shift):
+    """Fickian shift ``dr = -A h |v| dt grad C`` (Lind et al. 2012), ``grad C = sum_j
+    V_j grad W_ij`` over fluid and walls, capped at ``max_shift``; m."""
+    shift = -coefficient * h * speed * dt * concentration_gradient
+    length = shift.norm()
+    if length > max_shift:
+        shift *= max_shift / length
+    return shift
 
 
 @ti.func

@@ -13,12 +13,14 @@ class FluidParticles:
     m s-1), ``acceleration`` (m s-2), ``density``, ``rest_density`` (kg m-3),
     ``density_rate`` (kg m-3 s-1), ``pressure`` (Pa), ``sound_speed`` (m s-1),
     ``smoothing_length`` (m), ``mass`` (kg m-1), ``phase`` (:class:`Phase`),
+    ``concentration_gradient`` (``sum_j V_j grad W_ij``, m-1, for particle shifting),
     ``particle_id`` (index in the initial layout; stable across reordering).
     """
 
     VECTORS = ("position", "velocity", "transport_velocity", "acceleration")
     SCALARS = ("density", "rest_density", "density_rate", "smoothing_length", "mass")
     DERIVED = ("pressure", "sound_speed")
+    DERIVED_VECTORS = ("concentration_gradient",)
 
     def __init__(self, n: int, real: type) -> None:
         self.n = n
@@ -30,6 +32,8 @@ class FluidParticles:
             setattr(self, f"_{name}_scratch", ti.field(real, n))
         for name in self.DERIVED:
             setattr(self, name, ti.field(real, n))
+        for name in self.DERIVED_VECTORS:
+            setattr(self, name, ti.Vector.field(2, real, n))
         self.phase = ti.field(ti.i32, n)
         self.particle_id = ti.field(ti.i32, n)
         self._phase_scratch = ti.field(ti.i32, n)
@@ -105,3 +109,21 @@ class BoundaryParticles:
             self._position_scratch[k] = self.position[order[k]]
         for k in range(n):
             self.position[k] = self._position_scratch[k]
+
+
+@ti.data_oriented
+class WallParticles:
+    """Fixed dummy wall particles: positions (m) and the pressure extrapolated
+    onto them from the fluid (Pa), sorted by cell once at load."""
+
+    def __init__(self, n: int, real: type) -> None:
+        self.n = n
+        self._dtype = np.float64 if real == ti.f64 else np.float32
+        self.position = ti.Vector.field(2, real, max(n, 1))
+        self.pressure = ti.field(real, max(n, 1))
+
+    def load(self, position: np.ndarray, order: np.ndarray) -> None:
+        """Store ``position[order]`` (m, shape (n, 2)); ``order`` sorts them by cell."""
+        padded = np.zeros((max(self.n, 1), 2))
+        padded[: self.n] = position[order]
+        self.position.from_numpy(padded.astype(self._dtype))

@@ -26,11 +26,21 @@ import taichi as ti
 
 from . import runtime
 from .config import SimulationConfig
-from .equation_of_state import pressure, sound_speed
-from .initial_conditions import InitialState, Phase, Walls, build_initial_state
+from .equation_of_state import density_from_pressure, pressure, sound_speed
+from .initial_conditions import (
+    SMOOTHING_LENGTH_HEADROOM,
+    InitialState,
+    Phase,
+    Walls,
+    build_initial_state,
+)
 from .momentum import (
+    MAX_SHIFT,
+    PRESSURE_GRADIENTS,
     artificial_viscosity,
+    density_diffusion,
     density_rate,
+    particle_shift,
     pressure_term,
     shepard_weights,
     signal_velocity,
@@ -39,7 +49,7 @@ from .momentum import (
     xsph_correction,
 )
 from .neighbour_grid import NeighbourGrid
-from .particles import BoundaryParticles, FluidParticles
+from .particles import BoundaryParticles, FluidParticles, WallParticles
 from .smoothing_kernels import boundary_w0, wendland_c2, wendland_c2_derivative
 from .time_integration import (
     courant_time_step,
@@ -48,10 +58,7 @@ from .time_integration import (
     half_step_smoothing_length,
     settling_damping,
 )
-from .wall_boundary import FORCE_FORMS, boundary_force
-
-SMOOTHING_LENGTH_HEADROOM = 1.15
-"""Neighbour cells are ``2 h0 * headroom`` wide; a run fails if any ``h`` grows past it."""
+from .wall_boundary import FORCE_FORMS, boundary_force, dummy_pressure_weights
 
 
 class SimulationError(RuntimeError):
@@ -128,17 +135,27 @@ class Solver:
         self.courant_factor = scheme.courant_factor
         self.force_factor = scheme.force_time_step_factor or 0.0
         self.max_density_deviation = scheme.max_density_deviation
+        self.dummy_walls = scheme.wall_model == "dummy"
+        self.density_diffusion = scheme.density_diffusion
+        self.shifting = scheme.particle_shifting
+        self.pressure_gradient = PRESSURE_GRADIENTS[scheme.pressure_gradient]
+        self.background_pressure = (
+            scheme.background_pressure * case.density_heavy * case.gravity * case.tank_depth
+        )
 
         n = len(self.state.position)
         self.n_fluid = n
         self.fluid = FluidParticles(n, real)
         self.boundary = BoundaryParticles(len(self.state.boundary_position), real)
+        self.wall = WallParticles(len(self.state.wall_position), real)
         cell = 2.0 * self.max_smoothing_length
         walls = self.walls
-        origin = (walls.left - cell, walls.bed - cell)
-        extent = (walls.right - walls.left + 2 * cell, walls.top - walls.bed + 2 * cell)
+        low = np.min([[walls.left, walls.bed], *self.state.wall_position], axis=0) - cell
+        high = np.max([[walls.right, walls.top], *self.state.wall_position], axis=0) + cell
+        origin, extent = tuple(low), tuple(high - low)
         self.grid = NeighbourGrid(origin, extent, cell, n)
         self.boundary_grid = NeighbourGrid(origin, extent, cell, len(self.state.boundary_position))
+        self.wall_grid = NeighbourGrid(origin, extent, cell, self.wall.n)
 
         self._time_step_field = ti.field(real, ())
         self._nonfinite = ti.field(ti.i32, ())
@@ -170,6 +187,7 @@ class Solver:
             particle_id=np.arange(n, dtype=np.int32),
         )
         self._load_boundary(initial.boundary_position)
+        self._load_walls(initial.wall_position)
         self._sort_fluid()
         self._update_pressure()
         self._density_rate_and_xsph()
@@ -181,6 +199,12 @@ class Solver:
         self.boundary_grid.sort(self.boundary.position, self.boundary.n)
         self.boundary.reorder(self.boundary_grid.order, self.boundary.n)
         self.boundary_grid.sort(self.boundary.position, self.boundary.n)
+
+    def _load_walls(self, position: np.ndarray) -> None:
+        self.wall.load(position, np.arange(self.wall.n))
+        self.wall_grid.sort(self.wall.position, self.wall.n)
+        self.wall.load(position, self.wall_grid.order.to_numpy()[: self.wall.n])
+        self.wall_grid.sort(self.wall.position, self.wall.n)
 
     def _sort_fluid(self) -> None:
         self.grid.sort(self.fluid.position, self.n_fluid)
@@ -214,6 +238,34 @@ class Solver:
             )
 
     @ti.kernel
+    def _wall_pressure(self):
+        # Dummy wall pressure extrapolated from the fluid (Adami et al. 2012, eq. 27).
+        for w in range(self.wall.n):
+            x_w = self.wall.position[w]
+            numerator, denominator = 0.0, 0.0
+            cell = self.grid.cell_coordinates(x_w)
+            for dz in ti.static(range(-1, 2)):
+                first, end = self.grid.row_range(cell, dz)
+                for f in range(first, end):
+                    r_wf = x_w - self.fluid.position[f]
+                    r = r_wf.norm()
+                    h = self._pair_h(self.initial_smoothing_length, self.fluid.smoothing_length[f])
+                    if r < 2.0 * h:
+                        num, den = dummy_pressure_weights(
+                            self.fluid.pressure[f],
+                            self.fluid.density[f],
+                            self.gravity,
+                            -r_wf.y,
+                            wendland_c2(r, h),
+                        )
+                        numerator += num
+                        denominator += den
+            p_w = 0.0
+            if denominator > 0.0:
+                p_w = numerator / denominator
+            self.wall.pressure[w] = p_w
+
+    @ti.kernel
     def _forces(self):
         # Momentum equation: pressure, artificial viscosity, tensile term, walls, gravity.
         for i in range(self.n_fluid):
@@ -237,7 +289,13 @@ class Solver:
                         grad_w = wendland_c2_derivative(r, h_ij) / r * r_ij
                         rho_j, p_j = self.fluid.density[j], self.fluid.pressure[j]
                         v_ij = v_i - self.fluid.velocity[j]
-                        term = pressure_term(p_i, rho_i, p_j, rho_j)
+                        term = pressure_term(
+                            p_i + self.background_pressure,
+                            rho_i,
+                            p_j + self.background_pressure,
+                            rho_j,
+                            self.pressure_gradient,
+                        )
                         v_sig = signal_velocity(
                             c_i, self.fluid.sound_speed[j], v_ij, r_ij, r, self.relative_signal
                         )
@@ -274,7 +332,71 @@ class Solver:
                             grad_w = wendland_c2_derivative(r, h_i) / r * r_ib
                             visc = artificial_viscosity(self.alpha, c_i, v_i, r_ib, r, rho_i)
                             acc -= self.boundary_mass * visc * grad_w
+                if ti.static(self.dummy_walls):
+                    acc += self._dummy_wall_force(i, cell, dz)
             self.fluid.acceleration[i] = acc
+
+    @ti.func
+    def _dummy_wall_force(self, i, cell, dz):
+        # Pressure (and, if set, viscous) force of the dummy walls in row dz on i.
+        x_i, v_i, rho_i, p_i = (
+            self.fluid.position[i],
+            self.fluid.velocity[i],
+            self.fluid.density[i],
+            self.fluid.pressure[i],
+        )
+        rest_i, h_i = self.fluid.rest_density[i], self.fluid.smoothing_length[i]
+        mass_w = rest_i * self.particle_spacing * self.particle_spacing
+        acc = ti.Vector([0.0, 0.0])
+        first, end = self.wall_grid.row_range(cell, dz)
+        for w in range(first, end):
+            r_iw = x_i - self.wall.position[w]
+            r = r_iw.norm()
+            h = self._pair_h(h_i, self.initial_smoothing_length)
+            if r < 2.0 * h:
+                grad_w = wendland_c2_derivative(r, h) / r * r_iw
+                p_w = self.wall.pressure[w]
+                rho_w = density_from_pressure(p_w, rest_i, self.reference_pressure, self.gamma)
+                p_b = self.background_pressure
+                # a wall pushes but never pulls (choice): under a lid the pressure
+                # fluctuates about zero and a negative pair term would draw i in
+                term = ti.max(
+                    pressure_term(p_i + p_b, rho_i, p_w + p_b, rho_w, self.pressure_gradient), 0.0
+                )
+                if ti.static(self.use_boundary_viscosity):
+                    c_i = self.fluid.sound_speed[i]
+                    term += artificial_viscosity(self.alpha, c_i, v_i, r_iw, r, rho_i)
+                acc -= mass_w * term * grad_w
+        return acc
+
+    @ti.func
+    def _dummy_wall_density_rate(self, i, cell, dz):
+        # Continuity with the walls at rest, sum_w m_w v_i . grad W_iw, and the walls'
+        # share of the concentration gradient, sum_w V_w grad W_iw.
+        x_i, v_i = self.fluid.position[i], self.fluid.velocity[i]
+        h_i = self.fluid.smoothing_length[i]
+        mass_w = self.fluid.rest_density[i] * self.particle_spacing * self.particle_spacing
+        rate = 0.0
+        grad_c = ti.Vector([0.0, 0.0])
+        first, end = self.wall_grid.row_range(cell, dz)
+        for w in range(first, end):
+            r_iw = x_i - self.wall.position[w]
+            r = r_iw.norm()
+            h = self._pair_h(h_i, self.initial_smoothing_length)
+            if r < 2.0 * h:
+                grad_w = wendland_c2_derivative(r, h) / r * r_iw
+                rate += density_rate(mass_w, v_i, grad_w)
+                grad_c += self.particle_spacing * self.particle_spacing * grad_w
+        return rate, grad_c
+
+    @ti.func
+    def _hydrostatic_density_jump(self, i, j, height_above_j):
+        # rho^H_j - rho_i: the Tait density of i's phase under the hydrostatic pressure
+        # p_i + rho_bar g (z_i - z_j), less rho_i (second order in z_i - z_j)
+        rest_i, rho_i = self.fluid.rest_density[i], self.fluid.density[i]
+        p_i = pressure(rho_i, rest_i, self.reference_pressure, self.gamma)
+        p_j = p_i + 0.5 * (rho_i + self.fluid.density[j]) * self.gravity * height_above_j
+        return density_from_pressure(p_j, rest_i, self.reference_pressure, self.gamma) - rho_i
 
     @ti.kernel
     def _density_rate_and_xsph(self):
@@ -288,6 +410,9 @@ class Solver:
             )
             rate = 0.0
             xsph = ti.Vector([0.0, 0.0])
+            grad_c = ti.Vector([0.0, 0.0])
+            phase_i, rest_i = self.fluid.phase[i], self.fluid.rest_density[i]
+            c0_i = ti.sqrt(self.gamma * self.reference_pressure / rest_i)
             cell = self.grid.cell_coordinates(x_i)
             for dz in ti.static(range(-1, 2)):
                 first, end = self.grid.row_range(cell, dz)
@@ -299,6 +424,7 @@ class Solver:
                         grad_w = wendland_c2_derivative(r, h_ij) / r * r_ij
                         v_j = self.fluid.velocity[j]
                         rate += density_rate(self.fluid.mass[j], v_i - v_j, grad_w)
+                        grad_c += self.fluid.mass[j] / self.fluid.density[j] * grad_w
                         xsph += xsph_correction(
                             self.fluid.mass[j],
                             rho_i,
@@ -307,7 +433,26 @@ class Solver:
                             v_j,
                             wendland_c2(r, h_ij),
                         )
+                        if ti.static(self.density_diffusion > 0.0):  # noqa: SIM102 (compile-time)
+                            if self.fluid.phase[j] == phase_i:
+                                rate += density_diffusion(
+                                    self.density_diffusion,
+                                    h_ij,
+                                    c0_i,
+                                    rho_i,
+                                    self.fluid.density[j],
+                                    self._hydrostatic_density_jump(i, j, r_ij.y),
+                                    self.fluid.mass[j] / self.fluid.density[j],
+                                    r_ij,
+                                    r,
+                                    grad_w,
+                                )
+                if ti.static(self.dummy_walls):
+                    wall_rate, wall_grad_c = self._dummy_wall_density_rate(i, cell, dz)
+                    rate += wall_rate
+                    grad_c += wall_grad_c
             self.fluid.density_rate[i] = rate
+            self.fluid.concentration_gradient[i] = grad_c
             self.fluid.transport_velocity[i] = xsph  # the XSPH sum; made a velocity by _finish
 
     @ti.kernel
@@ -386,6 +531,15 @@ class Solver:
         for i in range(self.n_fluid):
             xsph = self.xsph_eps * self.fluid.transport_velocity[i]
             self.fluid.position[i] += 0.5 * dt * xsph
+            if ti.static(self.shifting > 0.0):
+                self.fluid.position[i] += particle_shift(
+                    self.shifting,
+                    self.fluid.smoothing_length[i],
+                    self.fluid.velocity[i].norm(),
+                    dt,
+                    self.fluid.concentration_gradient[i],
+                    MAX_SHIFT * self.particle_spacing,
+                )
             rho_new = self.fluid.density[i] + 0.5 * dt * self.fluid.density_rate[i]
             self.fluid.density[i] = rho_new
             self.fluid.smoothing_length[i] = full_step_smoothing_length(
@@ -437,6 +591,8 @@ class Solver:
         self._half_drift(dt)
         self._sort_fluid()
         self._update_pressure()
+        if self.dummy_walls:
+            self._wall_pressure()
         self._forces()
         self._kick_and_drift(dt, damping)
         self._sort_fluid()
@@ -548,7 +704,12 @@ class Solver:
             ("position", "velocity", "density", "rest_density", "pressure", "mass")
         )
         phase = self.fluid.to_numpy(("phase",))["phase"]
-        boundary = self.boundary.position.to_numpy()[: self.boundary.n].astype(float)
+        boundary = np.concatenate(
+            [
+                self.boundary.position.to_numpy()[: self.boundary.n],
+                self.wall.position.to_numpy()[: self.wall.n],
+            ]
+        ).astype(float)
         return Snapshot(
             time=self.time,
             x=arrays["position"][:, 0].astype(float),
@@ -566,8 +727,8 @@ class Solver:
 
     @property
     def n_boundary(self) -> int:
-        """Boundary particles now active (the gate included until removed)."""
-        return self.boundary.n
+        """Boundary and dummy wall particles now active (the gate included until removed)."""
+        return self.boundary.n + self.wall.n
 
 
 __all__ = ["Phase", "SimulationError", "Snapshot", "Solver"]

@@ -59,6 +59,14 @@ BUILT_IN_AXES = (
     "case.nx",
     "case.depth_ratio",
 )
+AXIS_DIMENSIONS = {"scheme.name": "scheme"}
+"""study.nc dimension names of swept fields other than their own field name."""
+
+
+def axis_dimension(axis: str) -> str:
+    """The study.nc dimension of a swept ``section.field``: its field name, or
+    :data:`AXIS_DIMENSIONS` (``scheme.name`` becomes ``scheme``)."""
+    return AXIS_DIMENSIONS.get(axis, axis.split(".")[-1])
 
 
 @dataclass(frozen=True)
@@ -85,7 +93,7 @@ class Study:
     @property
     def dims(self) -> tuple[str, ...]:
         """Dimensions of ``study.nc`` that index runs."""
-        return STUDY_DIMS + tuple(axis.split(".")[-1] for axis in self.extra_axes)
+        return STUDY_DIMS + tuple(axis_dimension(axis) for axis in self.extra_axes)
 
     @property
     def largest_particle_count(self) -> int:
@@ -173,7 +181,9 @@ def run_id(config: SimulationConfig, values: dict[str, Any]) -> str:
     parts = [case.name, f"s{case.density_ratio:.3f}", f"nx{case.nx}", f"dh{case.depth_ratio:.2f}"]
     for axis in sorted(values):
         if axis not in BUILT_IN_AXES:
-            parts.append(f"{axis.split('.')[-1]}{_format(values[axis])}")
+            value = values[axis]
+            separator = "-" if isinstance(value, str) else ""
+            parts.append(f"{axis_dimension(axis)}{separator}{_format(value)}")
     return "_".join(parts).replace(" ", "")
 
 
@@ -412,7 +422,7 @@ def _study_coordinates(study: Study, point: StudyPoint) -> dict[str, Any]:
     for axis in study.extra_axes:
         section, name = axis.split(".")
         value = getattr(getattr(point.config, section), name)
-        where[name] = int(value) if isinstance(value, bool) else value
+        where[axis_dimension(axis)] = int(value) if isinstance(value, bool) else value
     return where
 
 
@@ -479,7 +489,7 @@ def write_study_dataset(
     combined["resolution"].attrs.update(long_name="particles along the tank (nx)", units="1")
     combined["depth_ratio"].attrs.update(long_name="lock depth ratio D/H", units="1")
     for axis in study.extra_axes:
-        name = axis.split(".")[-1]
+        name = axis_dimension(axis)
         combined[name].attrs.update(long_name=f"swept configuration field {axis}", units="1")
     combined["status"].attrs.update(long_name="run status", units="1")
     combined["run_id"].attrs.update(long_name="run file id (runs/<run_id>.nc)", units="1")

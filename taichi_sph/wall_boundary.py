@@ -1,4 +1,6 @@
-"""Monaghan & Kajtar (2009) repulsive boundary particles (SCHEME.md 2, "Boundary").
+"""Wall models: the paper's repulsive boundary particles and dummy wall particles.
+
+**Repulsive** (Monaghan & Kajtar 2009, SCHEME.md 2, "Boundary").
 
 A boundary particle ``b`` pushes fluid particle ``i`` along ``r_ib``:
 
@@ -6,6 +8,16 @@ A boundary particle ``b`` pushes fluid particle ``i`` along ``r_ib``:
 
 (``"inverse-distance"`` form) or with ``r_ib / (|r_ib| (|r_ib| - db))``
 (``"gap-corrected"``), ``Wb`` the 1D Wendland quintic.
+
+**Dummy** (Adami, Hu & Adams 2012, their eq. 27 with a fixed wall ``a_w = 0``).
+Wall particle ``w`` takes the pressure the fluid around it implies,
+
+    p_w = sum_f (p_f + rho_f g (z_f - z_w)) W_wf / sum_f W_wf,
+
+and enters the continuity and pressure sums of fluid particle ``i`` as a
+particle of ``i``'s phase at rest (``v_w = 0``) with mass ``m_w = rho0_i dp^2``
+and density ``rho_w = rho0_i (1 + p_w/B)^(1/gamma)``, so a particle beside a
+wall sees a whole kernel and feels the full pressure gradient along the wall.
 """
 
 import taichi as ti
@@ -31,3 +43,10 @@ def boundary_force(
     if ti.static(form == GAP_CORRECTED):
         distance_factor = 1.0 / (r * ti.max(r - spacing, 0.01 * spacing))
     return stiffness_over_beta * distance_factor * boundary_quintic(r / h, w0) * mass_factor * r_ib
+
+
+@ti.func
+def dummy_pressure_weights(p_f, rho_f, gravity, height_above_wall, w):
+    """Fluid particle ``f``'s share of the numerator and denominator of ``p_w``:
+    ``(p_f + rho_f g (z_f - z_w)) W_wf`` (Pa m-2) and ``W_wf`` (m-2)."""
+    return (p_f + rho_f * gravity * height_above_wall) * w, w

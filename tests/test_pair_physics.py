@@ -24,6 +24,7 @@ def free_block(config, jitter: float, seed: int = 3) -> InitialState:
         density=density,
         boundary_position=np.zeros((0, 2)),
         boundary_is_gate=np.zeros(0, bool),
+        wall_position=np.zeros((0, 2)),
         walls=Walls(left=-1.0, right=3.0, bed=-1.0, lid=1.2, top=1.2),
     )
 

@@ -1,0 +1,186 @@
+"""The ``improved`` preset's terms, each checked for the property it exists for.
+
+Measurements behind the tolerances: docs/validation.md.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from taichi_sph.config import ConfigError, SimulationConfig, scheme_preset
+from taichi_sph.equation_of_state import density_from_pressure_np
+from taichi_sph.initial_conditions import Phase, build_initial_state
+from taichi_sph.simulation import run
+from taichi_sph.solver import Solver
+
+from .helpers import small_config
+from .test_pair_physics import free_block, static_config
+
+
+def improved(config: SimulationConfig, **overrides) -> SimulationConfig:
+    """``config`` with the improved preset (overrides on top)."""
+    return dataclasses.replace(config, scheme=scheme_preset("improved", **overrides))
+
+
+def test_presets_are_named_and_read_back():
+    paper, better = scheme_preset("paper"), scheme_preset("improved")
+    assert paper == SimulationConfig().scheme
+    assert better.name == "improved" and better.wall_model == "dummy"
+    # a file naming the preset starts from its values; the round trip is exact
+    config = SimulationConfig.from_dict({"scheme": {"name": "improved"}})
+    assert config.scheme == better
+    assert SimulationConfig.from_dict(config.to_dict()) == config
+    with pytest.raises(ConfigError, match="unknown scheme"):
+        scheme_preset("fastest")
+
+
+def test_dummy_walls_hold_a_column_at_rest():
+    # One fluid at rest in a closed 0.4 m x 0.2 m tank, no settling, 2 s free:
+    # bed pressure within 3 % of rho g H (the hydrostatic start is exact up to the
+    # lattice's kernel sums; measured 0.98-1.02), rms speed below 0.02 m/s
+    # (measured 0.008-0.012 m/s: the WCSPH noise floor of a disordered lattice,
+    # against 0.05-0.1 m/s with the paper's walls), and no particle nearer a wall
+    # than a quarter spacing (the lattice starts half a spacing off the walls).
+    config = improved(small_config(case={"name": "tank", "nx": 40, "tank_length": 0.4}))
+    solver = Solver(config)
+    solver.remove_gate()
+    dp, depth = config.case.particle_spacing, config.case.tank_depth
+    rho_g = config.case.density_heavy * config.case.gravity
+    closest = np.inf
+    for _ in range(10):
+        solver.advance_to(solver.time + 0.2)
+        snap = solver.snapshot()
+        walls = [snap.z, depth - snap.z, snap.x, config.case.tank_length - snap.x]
+        closest = min(closest, float(np.min(walls)))
+    bed = snap.z < 1.0 * dp
+    expected = rho_g * (depth - snap.z[bed])
+    assert np.mean(snap.pressure[bed]) == pytest.approx(np.mean(expected), rel=0.03)
+    assert np.sqrt(np.mean(snap.u**2 + snap.w**2)) < 0.02
+    assert closest > 0.25 * dp
+
+
+def test_multiphase_pressure_form_exerts_no_force_from_uniform_pressure():
+    # Both phases at rest density (p = 0) plus a background pressure rho g H: a
+    # uniform pressure across the density jump. The multiphase form gives no
+    # internal force on a regular lattice (below 1e-9 g, f64 round-off); the
+    # paper's form pushes the rows beside the interface (measured 0.082 g at
+    # s = 0.91: as large as g' = 0.09 g, for any s, since both scale with 1 - s).
+    config = static_config()
+    block = free_block(config, jitter=0.0)
+    h = config.scheme.smoothing_length_factor * config.case.particle_spacing
+    block = dataclasses.replace(
+        block, density=block.rest_density.copy(), smoothing_length=np.full(len(block.mass), h)
+    )
+    interior = (np.abs(block.position[:, 0] - 0.3) < 0.2) & (
+        np.abs(block.position[:, 1] - 0.1) < 0.05
+    )
+
+    def internal_acceleration(form: str) -> np.ndarray:
+        scheme = dataclasses.replace(
+            config.scheme, pressure_gradient=form, background_pressure=1.0, tensile_correction=False
+        )
+        solver = Solver(dataclasses.replace(config, scheme=scheme), block)
+        solver._update_pressure()
+        solver._forces()
+        acc = solver.fluid.to_numpy(("acceleration",))["acceleration"]
+        return np.abs(acc + [0.0, config.case.gravity])[interior].max(axis=1)
+
+    g = config.case.gravity
+    assert internal_acceleration("multiphase").max() < 1e-9 * g
+    assert internal_acceleration("monaghan").max() > 0.05 * g
+
+
+def exactly_hydrostatic(config: SimulationConfig):
+    """The initial two-layer state with ``dp/dz = -rho g`` for the actual (Tait)
+    density; the package's start uses the rest density in the column weight,
+    0.5 % off at the bed."""
+    state = build_initial_state(config)
+    case, b = config.case, state.reference_pressure
+    z_fine = np.linspace(case.tank_depth, 0.0, 20001)
+    rest = np.where(z_fine < 0.5 * case.tank_depth, case.density_heavy, case.density_light)
+    p = np.zeros_like(z_fine)
+    for k in range(1, len(z_fine)):
+        rho = density_from_pressure_np(p[k - 1], rest[k - 1], b, 7.0)
+        p[k] = p[k - 1] + rho * case.gravity * (z_fine[k - 1] - z_fine[k])
+    p_particle = np.interp(state.position[:, 1], z_fine[::-1], p[::-1])
+    density = density_from_pressure_np(p_particle, state.rest_density, b, 7.0)
+    return dataclasses.replace(state, density=density)
+
+
+def test_same_phase_density_diffusion_keeps_the_density_jump():
+    # A two-layer tank at rest in exact hydrostatic balance: same-phase delta-SPH
+    # with the hydrostatic correction leaves it unchanged (rate below 1e-3 kg m-3
+    # s-1, i.e. 0.4 Pa s-1 of pressure; measured 5e-6), while the 90 kg m-3 jump it must not
+    # diffuse would give rates of order delta c0 (rho2 - rho1) = 180 kg m-3 s-1.
+    config = improved(static_config(), density_diffusion=0.1)
+    solver = Solver(config, exactly_hydrostatic(config))
+    rate = solver.fluid.to_numpy(("density_rate",))["density_rate"]
+    assert np.abs(rate).max() < 1e-3
+
+
+def test_particle_shifting_evens_out_a_disordered_block():
+    # A jittered block moving with a uniform velocity: shifting moves particles
+    # down their concentration gradient, so the spread of the SPH particle volume
+    # sum_j V_j W_ij across the interior drops; without shifting it does not.
+    config = improved(static_config(), background_pressure=0.0).replace(case={"gravity": 1e-3})
+
+    def volume_spread(shifting: float) -> float:
+        scheme = dataclasses.replace(config.scheme, particle_shifting=shifting)
+        solver = Solver(dataclasses.replace(config, scheme=scheme), free_block(config, 0.2))
+        solver.fluid.velocity.from_numpy(np.tile([0.1, 0.0], (solver.n_fluid, 1)))
+        solver.fluid.transport_velocity.from_numpy(np.tile([0.1, 0.0], (solver.n_fluid, 1)))
+        for _ in range(50):
+            solver.step(2e-4)
+        snap = solver.snapshot()
+        x, z = snap.x, snap.z
+        inner = (x > x.min() + 0.05) & (x < x.max() - 0.05) & (z > 0.05) & (z < 0.15)
+        r = np.hypot(x[inner, None] - x[None], z[inner, None] - z[None])
+        h = solver.initial_smoothing_length
+        q = r / h
+        w = np.where(q < 2, 7 / (4 * np.pi * h * h) * (1 - q / 2) ** 4 * (2 * q + 1), 0.0)
+        return float(np.std((w * (snap.mass / snap.density)[None]).sum(axis=1)))
+
+    assert volume_spread(2.0) < 0.8 * volume_spread(0.0)
+
+
+@pytest.fixture(scope="module")
+def near_unity_static():
+    """s = 0.976 two-layer tank, 0.6 m x 0.2 m at 60 x 20, to t = 3 s, both presets."""
+    base = small_config(
+        case={"name": "static", "nx": 60, "tank_length": 0.6, "density_light": 976.0}
+    )
+    seconds = base.case.time_scale
+    base = base.replace(output={"t_star_end": 3.0 / seconds, "output_interval": 0.5 / seconds})
+    paper = base.replace(scheme={"settle_steps": 2000})
+    return {"paper": run(paper), "improved": run(improved(base))}
+
+
+def test_near_unity_static_tank_stays_flat_with_the_improved_preset(near_unity_static):
+    # Issue 7's target for the static tank, over 3 s: RMS interface departure
+    # below one spacing and under 1 % of particles across the interface.
+    # Measured: improved 0.2-0.4 dp and 0 %; paper 2-3 dp and 3-10 % (below).
+    ds = near_unity_static["improved"].dataset
+    dp = 0.6 / 60
+    assert near_unity_static["improved"].completed
+    assert float(ds.interface_rms_departure.max()) < dp
+    assert float(ds.crossed_fraction.max()) < 0.01
+
+
+def test_near_unity_static_tank_paper_preset_is_stirred(near_unity_static):
+    # What the paper's scheme does in the same tank (its Fig. 11 finding): the
+    # walls stir the layers, several times more than the improved preset.
+    paper = near_unity_static["paper"].dataset
+    better = near_unity_static["improved"].dataset
+    assert float(paper.interface_rms_departure.max()) > 3 * float(
+        better.interface_rms_departure.max()
+    )
+    assert float(paper.crossed_fraction.max()) > 0.01
+
+
+def test_dummy_walls_count_as_boundary_particles():
+    config = improved(small_config(case={"name": "tank", "nx": 40, "tank_length": 0.4}))
+    solver = Solver(config)
+    snap = solver.snapshot()
+    assert solver.n_boundary == len(snap.boundary_x) > 0
+    assert not np.any(snap.phase == Phase.BOUNDARY)
