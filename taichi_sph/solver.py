@@ -19,6 +19,7 @@ pass 2, so ``D^{n+1}`` is evaluated before that small shift.
 """
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,7 @@ import taichi as ti
 
 from . import runtime
 from .config import SimulationConfig
-from .equation_of_state import pressure, sound_speed
+from .equation_of_state import pressure, sound_speed, sound_speed_np
 from .initial_conditions import InitialState, Phase, Walls, build_initial_state
 from .momentum import (
     artificial_viscosity,
@@ -55,11 +56,18 @@ SMOOTHING_LENGTH_HEADROOM = 1.15
 
 
 class SimulationError(RuntimeError):
-    """The run went unstable; ``reason`` says how."""
+    """The run went unstable; ``reason`` says how, where and which particles.
 
-    def __init__(self, reason: str) -> None:
+    ``quantity`` names what failed (``"nonfinite"``, ``"outside"``, ``"density"``,
+    ``"smoothing_length"``, ``"time_step"``) and ``particles`` the offending
+    particles by their initial index, worst first.
+    """
+
+    def __init__(self, reason: str, quantity: str = "", particles: tuple[int, ...] = ()) -> None:
         super().__init__(reason)
         self.reason = reason
+        self.quantity = quantity
+        self.particles = particles
 
 
 @dataclass(frozen=True)
@@ -449,15 +457,31 @@ class Solver:
     def _checked_time_step(self) -> float:
         dt = self.time_step()
         if not math.isfinite(dt) or dt <= 0.0:
-            raise SimulationError(f"time step collapsed to {dt!r} s at step {self.step_count}")
+            state = self._particle_state()
+            with np.errstate(all="ignore"):
+                sound = sound_speed_np(
+                    state["density"], state["rest_density"], self.reference_pressure, self.gamma
+                )
+                limit = self.courant_factor * state["smoothing_length"] / (2.0 * sound)
+            badness = np.where(np.isfinite(limit) & (limit > 0), -limit, np.inf)
+            raise self._failure(
+                f"time step collapsed to {dt!r} s", "time_step", badness, badness > -np.inf
+            )
         return dt
 
-    def settle(self, until: int | None = None, callback=None, check_every: int = 200) -> None:
+    def settle(
+        self,
+        until: int | None = None,
+        callback=None,
+        check_every: int = 200,
+        between_steps: Callable[[], None] | None = None,
+    ) -> None:
         """Damped settling against the walls with the gate in place (SCHEME.md "Start-up").
 
         Continues from the settling steps already taken up to ``until`` (default:
         all ``settle_steps``); ``callback(done, total)`` is called every
-        ``check_every`` steps.
+        ``check_every`` steps, ``between_steps()`` after every step (when the
+        state is complete: a checkpoint or a stop may happen there).
         """
         total = self.config.scheme.settle_steps
         stop = total if until is None else min(until, total)
@@ -469,6 +493,8 @@ class Solver:
                 self.check_health()
                 if callback is not None:
                     callback(k + 1, total)
+            if between_steps is not None:
+                between_steps()
 
     def remove_gate(self) -> None:
         """Remove the gate particles and start the clock (``t = 0``)."""
@@ -477,11 +503,19 @@ class Solver:
         self.gate_removed = True
         self.time = 0.0
 
-    def advance_to(self, target_time: float, check_every: int = 200) -> int:
+    def advance_to(
+        self,
+        target_time: float,
+        check_every: int = 200,
+        between_steps: Callable[[], None] | None = None,
+    ) -> int:
         """Step until ``time == target_time`` exactly (the last step is shortened), s.
 
         Returns the number of steps taken. Raises :class:`SimulationError` if the
-        run goes unstable.
+        run goes unstable; health is checked at step counts that are multiples
+        of ``check_every`` (so a resumed run checks where an uninterrupted one
+        does) and at ``target_time``. ``between_steps()`` is called after every
+        step, as in :meth:`settle`.
         """
         if not self.gate_removed and self.state.boundary_is_gate.any():
             raise RuntimeError("remove_gate() before advancing the clock")
@@ -490,8 +524,10 @@ class Solver:
             dt = min(self._checked_time_step(), target_time - self.time)
             self.step(dt)
             taken += 1
-            if taken % check_every == 0:
+            if self.step_count % check_every == 0:
                 self.check_health()
+            if between_steps is not None:
+                between_steps()
         self.time = target_time
         self.check_health()
         return taken
@@ -499,23 +535,78 @@ class Solver:
     def check_health(self) -> None:
         """Raise :class:`SimulationError` on NaN/inf, particles out of the tank, a density
         outside the window ``|rho/rho0 - 1| <= max_density_deviation`` or a smoothing
-        length beyond the neighbour cells."""
+        length beyond the neighbour cells; the message names the step, the time and
+        the worst particles."""
         self._check_health()
-        where = f"at step {self.step_count}, t = {self.time:.4f} s"
         if self._nonfinite[None] > 0:
-            raise SimulationError(f"{self._nonfinite[None]} particle(s) with NaN/inf state {where}")
+            state = self._particle_state()
+            finite = np.ones(self.n_fluid, dtype=bool)
+            for name in ("position", "velocity", "density", "smoothing_length"):
+                values = state[name].reshape(self.n_fluid, -1)
+                finite &= np.isfinite(values).all(axis=1) & (np.abs(values) < 1.0e30).all(axis=1)
+            raise self._failure(
+                f"{self._nonfinite[None]} particle(s) with NaN/inf state",
+                "nonfinite",
+                np.zeros(self.n_fluid),
+                ~finite,
+            )
         if self._outside[None] > 0:
-            raise SimulationError(f"{self._outside[None]} particle(s) left the tank {where}")
+            state = self._particle_state()
+            x, z = state["position"][:, 0], state["position"][:, 1]
+            walls = self.walls
+            beyond = np.maximum.reduce(
+                [walls.left - x, x - walls.right, walls.bed - z]
+                + ([z - self.lid_height] if self.has_lid else [])
+            )
+            raise self._failure(
+                f"{self._outside[None]} particle(s) left the tank", "outside", beyond, beyond > 0
+            )
         worst = float(self._worst_density[None])
         if worst > self.max_density_deviation:
-            raise SimulationError(
+            state = self._particle_state()
+            deviation = np.abs(state["density"] / state["rest_density"] - 1.0)
+            raise self._failure(
                 f"density deviates {100 * worst:.1f} % from rest (window "
-                f"{100 * self.max_density_deviation:.0f} %) {where}"
+                f"{100 * self.max_density_deviation:.0f} %)",
+                "density",
+                deviation,
+                deviation > self.max_density_deviation,
             )
         if float(self._largest_h[None]) > self.max_smoothing_length:
-            raise SimulationError(
-                f"smoothing length grew past {SMOOTHING_LENGTH_HEADROOM} h0 {where}"
+            state = self._particle_state()
+            h = state["smoothing_length"]
+            raise self._failure(
+                f"smoothing length grew past {SMOOTHING_LENGTH_HEADROOM} h0",
+                "smoothing_length",
+                h,
+                h > self.max_smoothing_length,
             )
+
+    def _particle_state(self) -> dict[str, np.ndarray]:
+        return self.fluid.to_numpy(
+            ("position", "velocity", "density", "rest_density", "smoothing_length")
+        )
+
+    def _failure(
+        self, what: str, quantity: str, badness: np.ndarray, offending: np.ndarray, shown: int = 3
+    ) -> SimulationError:
+        """A :class:`SimulationError` naming step, time and the ``shown`` worst offending
+        particles (initial index, position, density, speed, smoothing length)."""
+        ids = np.flatnonzero(offending)
+        ids = ids[np.argsort(-badness[ids], kind="stable")][:shown]
+        state = self._particle_state()
+        described = []
+        for i in ids:
+            x, z = state["position"][i]
+            speed = float(np.hypot(*state["velocity"][i]))
+            ratio = state["density"][i] / state["rest_density"][i]
+            described.append(
+                f"#{i} at (x, z) = ({x:.4g}, {z:.4g}) m, rho/rho0 = {ratio:.4g}, "
+                f"|v| = {speed:.3g} m/s, h = {state['smoothing_length'][i]:.3g} m"
+            )
+        where = f"at step {self.step_count}, t = {self.time:.4f} s"
+        first = f"; first offending particle(s): {'; '.join(described)}" if described else ""
+        return SimulationError(f"{what} {where}{first}", quantity, tuple(int(i) for i in ids))
 
     # ------------------------------------------------------------ restart
     def save_state(self) -> dict[str, np.ndarray]:

@@ -1,0 +1,63 @@
+"""Blow-up diagnostics: the error names step, time, quantity and the first offending
+particles."""
+
+import math
+
+import pytest
+
+from taichi_sph.solver import SimulationError, Solver
+
+from .helpers import narrow_tank
+
+SLOT = 17
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return Solver(narrow_tank(settle_steps=10))
+
+
+def spoil(solver: Solver, name: str, value):
+    """Set ``name`` of the particle in slot SLOT; return that particle's initial index
+    and a function that undoes the change."""
+    field = getattr(solver.fluid, name)
+    saved = field.to_numpy()
+    field[SLOT] = value
+    return int(solver.fluid.particle_id[SLOT]), lambda: field.from_numpy(saved)
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "quantity", "message"),
+    [
+        ("density", math.nan, "nonfinite", "1 particle(s) with NaN/inf state at step 0"),
+        ("position", (-0.05, 0.1), "outside", "1 particle(s) left the tank at step 0"),
+        ("density", 1500.0, "density", "density deviates 50.0 % from rest"),
+        ("smoothing_length", 0.02, "smoothing_length", "smoothing length grew past"),
+    ],
+)
+def test_health_check_names_quantity_and_particle(solver, name, value, quantity, message):
+    solver.check_health()
+    particle, restore = spoil(solver, name, value)
+    try:
+        with pytest.raises(SimulationError) as failure:
+            solver.check_health()
+    finally:
+        restore()
+    error = failure.value
+    assert error.quantity == quantity
+    assert error.particles[0] == particle
+    assert message in error.reason
+    assert "t = 0.0000 s" in error.reason
+    assert f"first offending particle(s): #{particle} at (x, z)" in error.reason
+
+
+def test_a_collapsing_time_step_names_the_particle(solver):
+    particle, restore = spoil(solver, "smoothing_length", 0.0)
+    try:
+        with pytest.raises(SimulationError) as failure:
+            solver.settle()
+    finally:
+        restore()
+    assert failure.value.quantity == "time_step"
+    assert failure.value.particles[0] == particle
+    assert failure.value.reason.startswith("time step collapsed to 0.0 s at step 0")
