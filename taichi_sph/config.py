@@ -349,6 +349,41 @@ class OutputConfig:
 
 
 @dataclass(frozen=True)
+class CheckpointConfig:
+    """How often a run writes checkpoints. Not part of :class:`SimulationConfig`:
+    checkpoints never change results, so a run may resume with other settings.
+
+    Attributes
+    ----------
+    every_steps:
+        Steps between periodic checkpoints, at step counts that are multiples of
+        it (1000: well under 1 % of the run time to write); 0: none (a stop
+        signal still writes one).
+    every_seconds:
+        Wall seconds between periodic checkpoints, whichever comes first (600);
+        ``None``: no time trigger.
+    keep:
+        Periodic checkpoints kept, the newest (2: one survives if the last is
+        damaged).
+    """
+
+    every_steps: int = 1000
+    every_seconds: float | None = 600.0
+    keep: int = 2
+
+    def __post_init__(self) -> None:
+        _require(
+            self.every_steps >= 0, f"checkpoint interval must be >= 0 steps, got {self.every_steps}"
+        )
+        _require(
+            self.every_seconds is None or 0 < self.every_seconds < math.inf,
+            f"checkpoint wall-time interval must be positive and finite (s), "
+            f"got {self.every_seconds}",
+        )
+        _require(self.keep >= 1, f"checkpoints kept must be >= 1, got {self.keep}")
+
+
+@dataclass(frozen=True)
 class SimulationConfig:
     """Everything a run needs; written into every result file."""
 

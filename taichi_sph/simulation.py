@@ -7,16 +7,18 @@ and builds the DATASET.md dataset.
 
 from __future__ import annotations
 
-import time as wallclock
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
 from . import diagnostics as diag
+from .checkpoint import Checkpoint, Checkpointer, CheckpointPolicy, check_resumable
 from .config import ConfigError, SimulationConfig
 from .initial_conditions import Phase
+from .interruption import INTERRUPTED, Interrupted, StopRequest
 from .result_dataset import RunRecord, build_run_dataset, config_attributes
 from .solver import SimulationError, Snapshot, Solver
 
@@ -27,17 +29,27 @@ stage ``"running"`` counts t*."""
 
 @dataclass(frozen=True)
 class RunResult:
-    """A finished (or failed) run: its dataset, status and cost."""
+    """A finished, failed or interrupted run: its dataset, status and cost.
+
+    ``checkpoint`` is the checkpoint written when the run was interrupted, or
+    the last good state saved when it failed (``None`` without checkpoints).
+    """
 
     dataset: xr.Dataset
     status: str
     steps: int
     wall_seconds: float
+    checkpoint: Path | None = None
 
     @property
     def completed(self) -> bool:
         """True when the run reached its last output time."""
         return self.status == "completed"
+
+    @property
+    def interrupted(self) -> bool:
+        """True when a stop signal ended the run early."""
+        return self.status == INTERRUPTED
 
 
 def geometry_of(config: SimulationConfig) -> diag.Geometry:
@@ -120,13 +132,20 @@ def run(
     config: SimulationConfig,
     progress: ProgressCallback | None = None,
     on_snapshot: Callable[[float, dict[str, np.ndarray]], None] | None = None,
+    checkpoints: CheckpointPolicy | None = None,
+    resume: Checkpoint | None = None,
+    stop: StopRequest | None = None,
 ) -> RunResult:
     """Run one case to ``config.output.t_star_end`` and return its dataset.
 
     ``on_snapshot(t_star, particle_arrays)`` is called at each snapshot time as
     the run goes (e.g. to write PNG frames). A run that goes unstable stops and
-    returns what it has with
-    ``status = "failed: <reason>"``.
+    returns what it has with ``status = "failed: <reason>"`` (and, with
+    ``checkpoints``, saves its last good state). ``checkpoints`` writes periodic
+    checkpoints; ``resume`` continues from one, bit for bit (ConfigError if it
+    is of another configuration). When ``stop`` is requested the run ends after
+    the current step, writes a checkpoint and returns ``status = "interrupted"``.
+    A checkpoint that cannot be written raises ``OSError``.
     """
     case = config.case
     if case.name != "tank" and case.density_light >= case.density_heavy:
@@ -134,32 +153,43 @@ def run(
             f"density_light ({case.density_light}) must be below density_heavy "
             f"({case.density_heavy}) for a two-fluid case"
         )
-    start = wallclock.perf_counter()
     time_scale = time_scale_of(config)
     x_edges, z_edges = diag.profile_edges(
         case.tank_length, case.tank_depth, config.output.profile_bin
     )
     output_times = config.output.output_times()
     snapshot_times = set(config.output.snapshot_times())
-    record = RunRecord(
-        t_star=output_times,
-        x=diag.centres(x_edges),
-        z=diag.centres(z_edges),
-        snapshot_t_star=sorted(snapshot_times),
-    )
-    solver = Solver(config)
-    status = "completed"
-    try:
-        if progress is not None:
-            progress("settling", 0, config.scheme.settle_steps, 0)
-        solver.settle(
-            callback=None
-            if progress is None
-            else lambda done, total: progress("settling", done, total, solver.step_count)
+    if resume is not None:
+        check_resumable(resume, config)
+        record = resume.record
+    else:
+        record = RunRecord(
+            t_star=output_times,
+            x=diag.centres(x_edges),
+            z=diag.centres(z_edges),
+            snapshot_t_star=sorted(snapshot_times),
         )
-        solver.remove_gate()
-        for t_star in output_times:
-            solver.advance_to(t_star * time_scale)
+    solver = Solver(config)
+    if resume is not None:
+        solver.restore_state(resume.solver_state)
+    duties = Checkpointer(
+        solver, record, checkpoints, stop, resume.wall_seconds if resume is not None else 0.0
+    )
+    status = "completed"
+    saved: Path | None = None
+    try:
+        if not solver.gate_removed:
+            if progress is not None:
+                progress("settling", solver.settled_steps, config.scheme.settle_steps, 0)
+            solver.settle(
+                callback=None
+                if progress is None
+                else lambda done, total: progress("settling", done, total, solver.step_count),
+                between_steps=duties,
+            )
+            solver.remove_gate()
+        for t_star in output_times[record.recorded :]:
+            solver.advance_to(t_star * time_scale, between_steps=duties)
             snap = solver.snapshot()
             record_output(record, snap, config, x_edges, z_edges)
             if t_star in snapshot_times:
@@ -170,10 +200,14 @@ def run(
                 progress("running", t_star, output_times[-1], solver.step_count)
     except SimulationError as error:
         status = f"failed: {error.reason}"
+        saved = duties.write_last_good()
+    except Interrupted:
+        status = INTERRUPTED
+        saved = duties.write()
     times = np.asarray(output_times[: record.recorded]) * time_scale
     fronts = np.asarray(record.front_position).reshape(-1, 2)
     speeds = np.array([diag.front_speed(times, fronts[:, k], case.tank_depth) for k in range(2)])
-    wall = wallclock.perf_counter() - start
+    wall = duties.wall_seconds
     reduced_gravity = case.reduced_gravity if case.name != "tank" else case.gravity
     derived = {
         "smoothing_length": solver.initial_smoothing_length,
@@ -191,4 +225,6 @@ def run(
     }
     attrs = config_attributes(config, derived)
     ds = build_run_dataset(config, record, attrs, speeds, time_scale, reduced_gravity)
-    return RunResult(dataset=ds, status=status, steps=solver.step_count, wall_seconds=wall)
+    return RunResult(
+        dataset=ds, status=status, steps=solver.step_count, wall_seconds=wall, checkpoint=saved
+    )

@@ -1,13 +1,18 @@
 """Blow-up diagnostics: the error names step, time, quantity and the first offending
-particles."""
+particles, and a run that fails saves its last good state."""
 
 import math
 
+import numpy as np
 import pytest
 
+from taichi_sph.checkpoint import LAST_GOOD, CheckpointPolicy, read_checkpoint
+from taichi_sph.config import CheckpointConfig
+from taichi_sph.simulation import run
 from taichi_sph.solver import SimulationError, Solver
 
 from .helpers import narrow_tank
+from .helpers_restart import TINY
 
 SLOT = 17
 
@@ -61,3 +66,24 @@ def test_a_collapsing_time_step_names_the_particle(solver):
     assert failure.value.quantity == "time_step"
     assert failure.value.particles[0] == particle
     assert failure.value.reason.startswith("time step collapsed to 0.0 s at step 0")
+
+
+def test_a_failed_run_saves_its_last_good_state(tmp_path, monkeypatch):
+    # A NaN injected at step 430 is caught by the check at the end of settling
+    # (step 450); the last passed check was at step 400.
+    config = TINY.replace(scheme={"settle_steps": 450})
+    original = Solver.step
+
+    def step_then_spoil(self, dt, damping=0.0):
+        original(self, dt, damping)
+        if self.step_count == 430:
+            self.fluid.velocity[5] = (np.nan, 0.0)
+
+    monkeypatch.setattr(Solver, "step", step_then_spoil)
+    folder = tmp_path / "run.nc.checkpoint"
+    result = run(config, checkpoints=CheckpointPolicy(folder, CheckpointConfig(every_steps=0)))
+    assert result.status.startswith("failed: 1 particle(s) with NaN/inf state at step 450")
+    assert result.checkpoint == folder / LAST_GOOD
+    good = read_checkpoint(result.checkpoint)
+    assert good.step == 400
+    assert np.isfinite(good.solver_state["velocity"]).all()
