@@ -17,6 +17,7 @@ from .config import (
     CASES,
     PRECISIONS,
     CaseConfig,
+    CheckpointConfig,
     ConfigError,
     OutputConfig,
     RuntimeConfig,
@@ -85,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="run one case and write a netCDF result file")
     defaults_case, defaults_scheme, defaults_out = CaseConfig(), SchemeConfig(), OutputConfig()
+    defaults_checkpoint = CheckpointConfig()
     run.add_argument("case", choices=CASES, help="lock-exchange, static (Fig. 11) or tank")
     run.add_argument(
         "--density-light",
@@ -143,6 +145,27 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=Path("results/run.nc"), help="result file (default %(default)s)"
     )
     run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=defaults_checkpoint.every_steps,
+        metavar="STEPS",
+        help="steps between checkpoints in OUT.checkpoint/, the last two kept "
+        "(default %(default)s; 0: only when stopped by a signal)",
+    )
+    run.add_argument(
+        "--checkpoint-minutes",
+        type=float,
+        default=defaults_checkpoint.every_seconds / 60,
+        metavar="MINUTES",
+        help="also checkpoint after this much wall time (default %(default)g)",
+    )
+    run.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from the newest valid checkpoint of --out (same arguments); "
+        "without one, start from the beginning",
+    )
     run.add_argument(
         "--frames",
         type=Path,
@@ -270,27 +293,84 @@ def check_writable(path: Path) -> None:
 
 
 def _run_command(args: argparse.Namespace) -> int:
+    from .checkpoint import (
+        CheckpointPolicy,
+        check_resumable,
+        discard,
+        folder_for,
+        latest_checkpoint,
+        step_files,
+    )
+    from .interruption import stop_on_signals
     from .result_dataset import write_dataset
     from .simulation import run
 
     config = config_from_args(args)
+    policy = CheckpointPolicy(
+        folder_for(args.out),
+        CheckpointConfig(
+            every_steps=args.checkpoint_every, every_seconds=60.0 * args.checkpoint_minutes
+        ),
+    )
+    resume = None
+    if args.resume:
+        problems: list[str] = []
+        resume = latest_checkpoint(policy.folder, problems)
+        for problem in problems:
+            print(f"taichi-sph: warning: skipped {problem}", file=sys.stderr)
+        if resume is None:
+            print(
+                f"taichi-sph: no checkpoint in {policy.folder}; starting from the beginning",
+                file=sys.stderr,
+            )
+        else:
+            check_resumable(resume, config)
+    elif step_files(policy.folder):
+        raise ConfigError(
+            f"{policy.folder} holds checkpoints of an earlier run: add --resume to continue "
+            "it, or delete the folder"
+        )
     check_writable(args.out)
+    check_writable(policy.folder / "step.npz")
     progress = None if args.quiet else Progress()
     frames = None
     if args.frames is not None:
         from .rendering import FrameWriter
 
         frames = FrameWriter(config, args.frames)
-    result = run(config, progress=progress, on_snapshot=frames)
-    path = write_dataset(result.dataset, args.out)
-    ds = result.dataset
-    fr = ds.froude_number.sel(current="dense").item()
-    print(
-        f"{result.status}: {path} ({result.steps} steps, {result.wall_seconds:.1f} s wall); "
-        f"dense-front Froude number {fr:.3f}",
-        file=sys.stderr,
-    )
-    return EXIT_OK if result.completed else EXIT_FAILED
+    with stop_on_signals() as stop:
+        if resume is not None:
+            print(f"taichi-sph: resuming from {resume.path}", file=sys.stderr)
+        result = run(
+            config,
+            progress=progress,
+            on_snapshot=frames,
+            checkpoints=policy,
+            resume=resume,
+            stop=stop,
+        )
+        try:
+            path = write_dataset(result.dataset, args.out)
+        except OSError as error:
+            raise OSError(
+                error.errno, f"cannot write {args.out}: {error.strerror or error}"
+            ) from error
+    done = f"{result.status}: {path} ({result.steps} steps, {result.wall_seconds:.1f} s wall)"
+    if result.interrupted:
+        print(
+            f"{done}; checkpoint {result.checkpoint}; continue with the same arguments "
+            "and --resume",
+            file=sys.stderr,
+        )
+        return stop.exit_code
+    if result.completed:
+        discard(policy.folder)
+        fr = result.dataset.froude_number.sel(current="dense").item()
+        print(f"{done}; dense-front Froude number {fr:.3f}", file=sys.stderr)
+        return EXIT_OK
+    discard(policy.folder, keep_last_good=True)
+    print(f"{done}; last good state in {result.checkpoint}", file=sys.stderr)
+    return EXIT_FAILED
 
 
 def _study_list() -> int:
@@ -323,6 +403,7 @@ def _study_show(name: str | None) -> int:
 
 
 def _study_command(args: argparse.Namespace) -> int:
+    from .interruption import stop_on_signals
     from .study import load_study, open_study, run_study
 
     if args.target == "list":
@@ -335,18 +416,23 @@ def _study_command(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path("results") / study.name
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} exists and is not a directory")
-    path = run_study(
-        args.target,
-        out=out,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        force=args.force,
-        progress=not args.quiet,
-    )
+    with stop_on_signals() as stop:
+        path = run_study(
+            args.target,
+            out=out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            force=args.force,
+            progress=not args.quiet,
+            stop=stop,
+        )
     with open_study(path) as ds:
         completed = int(ds.attrs["completed"])
         total = int(ds.attrs["runs"])
     print(f"{completed}/{total} runs completed: {path}", file=sys.stderr)
+    if stop.requested:
+        print("taichi-sph: stopped; rerun the same command to continue", file=sys.stderr)
+        return stop.exit_code
     return EXIT_OK if completed == total else EXIT_FAILED
 
 
@@ -422,6 +508,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("taichi-sph: interrupted", file=sys.stderr)
         return 130
+    except OSError as error:  # e.g. a full disk: earlier results and checkpoints are intact
+        print(f"taichi-sph: error: {error}", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_USAGE
 
 

@@ -28,9 +28,11 @@ import itertools
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
@@ -47,7 +49,9 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
+from .checkpoint import discard, folder_for
 from .config import ConfigError, SimulationConfig
+from .interruption import INTERRUPTED, StopRequest
 from .result_dataset import PARTICLE_VARIABLES
 
 STUDY_KEYS = {"description", "cost", "base", "axes", "extra"}
@@ -238,29 +242,95 @@ class RunOutcome:
     wall_seconds: float
     froude_dense: float
     netcdf: bytes
+    resumed_from: int | None = None
+    """Step of the checkpoint the run continued from, if any."""
 
 
-def execute_point(run_id_: str, config_json: str, threads: int) -> RunOutcome:
+class Launcher:
+    """Starts local worker processes unless a stop was requested, and forwards stop
+    signals (SIGINT, SIGTERM) to the running ones so they checkpoint and exit."""
+
+    def __init__(self, stop: StopRequest | None = None) -> None:
+        self.stop = stop
+        self._lock = threading.RLock()
+        self._children: set[subprocess.Popen] = set()
+        if stop is not None:
+            stop.add_listener(self.forward)
+
+    @property
+    def stopping(self) -> bool:
+        """True once a stop was requested."""
+        return self.stop is not None and self.stop.requested
+
+    def start(self, command: list[str]) -> subprocess.Popen | None:
+        """Start ``command`` with piped standard streams; ``None`` when stopping."""
+        with self._lock:
+            if self.stopping:
+                return None
+            child = subprocess.Popen(
+                command,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            self._children.add(child)
+            return child
+
+    def finished(self, child: subprocess.Popen) -> None:
+        """Forget a child that has exited."""
+        with self._lock:
+            self._children.discard(child)
+
+    def forward(self, signum: int) -> None:
+        """Send ``signum`` to every running child."""
+        with self._lock:
+            for child in self._children:
+                if child.returncode is None:
+                    child.send_signal(signum)
+
+
+def execute_point(
+    run_id_: str,
+    config_json: str,
+    threads: int,
+    checkpoint: str | None = None,
+    resume: bool = True,
+    launcher: Launcher | None = None,
+) -> RunOutcome:
     """Run one point in a fresh Python process and return its netCDF file as bytes.
 
     Used by both executors (the local one and dask workers, even multi-threaded
     ones), so every run has its own Taichi runtime and workers need no shared
     disk: the caller writes the file. A child that crashes or is killed makes a
-    failed outcome with the reason, not a lost study.
+    failed outcome with the reason, not a lost study. ``checkpoint`` is the
+    folder the worker checkpoints into (and, with ``resume``, continues from);
+    ``launcher`` (local runs) starts the process, or not once a study is stopping.
     """
-    request = json.dumps({"config": json.loads(config_json), "threads": threads})
+    launcher = launcher if launcher is not None else Launcher()
+    request = json.dumps(
+        {
+            "config": json.loads(config_json),
+            "threads": threads,
+            "checkpoint": checkpoint,
+            "resume": resume,
+        }
+    )
     with tempfile.TemporaryDirectory(prefix="taichi-sph-run-") as folder:
         out = Path(folder) / f"{run_id_}.nc"
-        child = subprocess.run(
-            [sys.executable, "-m", "taichi_sph.worker", str(out)],
-            input=request,
-            capture_output=True,
-            text=True,
-            check=False,
-        )
-        lines = child.stdout.strip().splitlines()
-        if child.returncode != 0 or not lines or not out.is_file():
-            error = (child.stderr.strip().splitlines() or ["no output"])[-1]
+        child = launcher.start([sys.executable, "-m", "taichi_sph.worker", str(out)])
+        if child is None:
+            return RunOutcome(run_id_, f"{INTERRUPTED} (not started)", 0.0, math.nan, b"")
+        try:
+            stdout, stderr = child.communicate(request)
+        finally:
+            launcher.finished(child)
+        lines = stdout.strip().splitlines()
+        stopped = child.returncode in (128 + signal.SIGINT, 128 + signal.SIGTERM)
+        if (child.returncode != 0 and not stopped) or not lines or not out.is_file():
+            if launcher.stopping:
+                return RunOutcome(run_id_, INTERRUPTED, 0.0, math.nan, b"")
+            error = (stderr.strip().splitlines() or ["no output"])[-1]
             how = (
                 f"killed by signal {-child.returncode}"
                 if child.returncode < 0
@@ -274,18 +344,30 @@ def execute_point(run_id_: str, config_json: str, threads: int) -> RunOutcome:
             summary["wall_seconds"],
             summary["froude_dense"],
             out.read_bytes(),
+            summary.get("resumed_from"),
         )
+
+
+def run_file_problem(path: Path) -> str | None:
+    """Why ``path`` is not a complete run file (``None`` if it is one).
+
+    The whole file is read, so a truncated or corrupt file is caught even when
+    its header survived.
+    """
+    if not path.is_file():
+        return "missing"
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            ds.load()
+            status = ds.attrs.get("status")
+    except (OSError, ValueError, RuntimeError, KeyError) as error:
+        return f"unreadable run file {path} ({error})"
+    return None if status == "completed" else f"status {status!r}"
 
 
 def run_file_complete(path: Path) -> bool:
     """True if ``path`` is a readable run file whose status is ``completed``."""
-    if not path.is_file():
-        return False
-    try:
-        with xr.open_dataset(path, engine="netcdf4") as ds:
-            return ds.attrs.get("status") == "completed"
-    except (OSError, ValueError, RuntimeError):
-        return False
+    return run_file_problem(path) is None
 
 
 @dataclass
@@ -301,8 +383,13 @@ class StudyProgress:
         self.done += 1
         elapsed = time.perf_counter() - self.start
         eta = elapsed / self.done * (self.total - self.done)
+        resumed = (
+            f" (resumed from step {outcome.resumed_from})"
+            if outcome.resumed_from is not None
+            else ""
+        )
         self.stream.write(
-            f"[{self.done}/{self.total}] {outcome.run_id}: {outcome.status}, "
+            f"[{self.done}/{self.total}] {outcome.run_id}: {outcome.status}{resumed}, "
             f"{outcome.wall_seconds:.1f} s, Fr dense {outcome.froude_dense:.3f}  "
             f"(elapsed {elapsed:.0f} s, ETA {eta:.0f} s)\n"
         )
@@ -313,6 +400,10 @@ class StudyProgress:
         self.stream.write(f"[{self.done}/{self.total}] {run_id_}: done before, skipped\n")
         self.stream.flush()
 
+    def note(self, message: str) -> None:
+        self.stream.write(f"{message}\n")
+        self.stream.flush()
+
 
 def _submit_all(
     points: Iterable[StudyPoint],
@@ -320,6 +411,9 @@ def _submit_all(
     threads: int,
     scheduler: str | None,
     on_outcome: Callable[[RunOutcome], None],
+    checkpoints: Callable[[StudyPoint], str | None],
+    resume: bool,
+    stop: StopRequest | None,
 ) -> None:
     points = list(points)
     if not points:
@@ -341,10 +435,22 @@ def _submit_all(
             ]
             for future in as_completed(futures):
                 on_outcome(future.result())
+                if stop is not None and stop.requested:
+                    client.cancel([f for f in futures if not f.done()])
+                    break
         return
+    launcher = Launcher(stop)
     with ThreadPoolExecutor(max_workers=workers) as pool:  # each task spawns its own process
         ids = {
-            pool.submit(execute_point, p.run_id, p.config.to_json(), threads): p.run_id
+            pool.submit(
+                execute_point,
+                p.run_id,
+                p.config.to_json(),
+                threads,
+                checkpoints(p),
+                resume,
+                launcher,
+            ): p.run_id
             for p in points
         }
         pending: set[Future] = set(ids)
@@ -365,10 +471,15 @@ def run_study(
     scheduler: str | None = None,
     force: bool = False,
     progress: bool = True,
+    stop: StopRequest | None = None,
 ) -> Path:
     """Run every point of a study and write ``OUT/runs/<run_id>.nc`` and ``OUT/study.nc``.
 
-    Completed run files are kept (resume) unless ``force``. Returns the path of
+    Completed run files are kept (resume) unless ``force``; other runs continue
+    from their checkpoints in ``OUT/runs/<run_id>.nc.checkpoint/`` (local runs
+    only: dask workers need no shared disk, so they do not checkpoint). Once
+    ``stop`` is requested no run is started and running ones are sent the
+    signal, so they checkpoint and end ``interrupted``. Returns the path of
     ``study.nc``.
     """
     from .result_dataset import write_bytes_atomic
@@ -385,20 +496,31 @@ def run_study(
     )
     todo = []
     for point in study.points:
-        if not force and run_file_complete(runs_dir / f"{point.run_id}.nc"):
-            reporter.skipped(point.run_id)
-        else:
+        problem = None if force else run_file_problem(runs_dir / f"{point.run_id}.nc")
+        if force or problem is not None:
+            if problem is not None and problem.startswith("unreadable"):
+                reporter.note(f"{point.run_id}: {problem}; it is run again")
             todo.append(point)
+        else:
+            reporter.skipped(point.run_id)
     failures: dict[str, str] = {}
 
     def on_outcome(outcome: RunOutcome) -> None:
         if outcome.netcdf:
             write_bytes_atomic(outcome.netcdf, runs_dir / f"{outcome.run_id}.nc")
+            folder = folder_for(runs_dir / f"{outcome.run_id}.nc")
+            if outcome.status == "completed":
+                discard(folder)
+            elif outcome.status != INTERRUPTED:
+                discard(folder, keep_last_good=True)
         else:
             failures[outcome.run_id] = outcome.status
         reporter.finished(outcome)
 
-    _submit_all(todo, workers, threads, scheduler, on_outcome)
+    def checkpoint_folder(point: StudyPoint) -> str:
+        return str(folder_for(runs_dir / f"{point.run_id}.nc").resolve())
+
+    _submit_all(todo, workers, threads, scheduler, on_outcome, checkpoint_folder, not force, stop)
     return write_study_dataset(study, out_dir, failures)
 
 

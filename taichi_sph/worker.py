@@ -1,32 +1,66 @@
 """One study run in its own Python process: ``python -m taichi_sph.worker OUT.nc``.
 
-Reads ``{"config": ..., "threads": N}`` as JSON on standard input, runs the case,
-writes the result file to ``OUT.nc`` and prints a one-line JSON summary
-(``status``, ``wall_seconds``, ``froude_dense``). Each run gets a fresh Taichi
-runtime, and a run that crashes or is killed takes only this process with it.
+Reads ``{"config": ..., "threads": N, "checkpoint": FOLDER or null, "resume": bool}``
+as JSON on standard input, runs the case (checkpointing into ``FOLDER`` and, with
+``resume``, continuing from its newest valid checkpoint of the same
+configuration), writes the result file to ``OUT.nc`` and prints a one-line JSON
+summary (``status``, ``wall_seconds``, ``froude_dense``, ``resumed_from``). Each
+run gets a fresh Taichi runtime, and a run that crashes or is killed takes only
+this process with it. SIGINT/SIGTERM end the run after the current step with a
+checkpoint and ``status = "interrupted"``; the exit code is then 130 or 143.
 """
 
 import json
 import sys
+from pathlib import Path
 
-from .config import SimulationConfig
-from .result_dataset import write_dataset
-from .simulation import run
+from .interruption import stop_on_signals
 
 
 def main() -> int:
-    request = json.loads(sys.stdin.read())
-    data = request["config"]
-    data["runtime"]["threads"] = request["threads"]
-    result = run(SimulationConfig.from_dict(data))
-    write_dataset(result.dataset, sys.argv[1])
+    with stop_on_signals() as stop:  # first, so a stop during start-up is not lost
+        from .checkpoint import (
+            CheckpointPolicy,
+            check_resumable,
+            discard,
+            latest_checkpoint,
+        )
+        from .config import ConfigError, SimulationConfig
+        from .result_dataset import write_dataset
+        from .simulation import run
+
+        request = json.loads(sys.stdin.read())
+        data = request["config"]
+        data["runtime"]["threads"] = request["threads"]
+        config = SimulationConfig.from_dict(data)
+        policy = None
+        resume = None
+        if request.get("checkpoint"):
+            policy = CheckpointPolicy(Path(request["checkpoint"]))
+            if request.get("resume", True):
+                problems: list[str] = []
+                resume = latest_checkpoint(policy.folder, problems)
+                for problem in problems:
+                    print(f"skipped {problem}", file=sys.stderr)
+                if resume is not None:
+                    try:
+                        check_resumable(resume, config)
+                    except ConfigError as error:
+                        print(f"not resumed: {error}", file=sys.stderr)
+                        resume = None
+            if resume is None:
+                discard(policy.folder)  # stale checkpoints must not outrank new ones
+            policy.folder.mkdir(parents=True, exist_ok=True)
+        result = run(config, checkpoints=policy, resume=resume, stop=stop)
+        write_dataset(result.dataset, sys.argv[1])
     summary = {
         "status": result.status,
         "wall_seconds": result.wall_seconds,
         "froude_dense": float(result.dataset.froude_number.sel(current="dense")),
+        "resumed_from": resume.step if resume is not None else None,
     }
     print(json.dumps(summary), flush=True)
-    return 0
+    return stop.exit_code if result.interrupted else 0
 
 
 if __name__ == "__main__":

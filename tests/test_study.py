@@ -1,9 +1,11 @@
-"""Study runner: grid expansion, run ids, combination, failures, resume, dask, bad input."""
+"""Study runner: grid expansion, run ids, combination, failures, resume, dask, bad input,
+stop signals and damaged run files."""
 
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -11,9 +13,22 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from taichi_sph.checkpoint import folder_for, step_files
 from taichi_sph.cli import main
 from taichi_sph.config import ConfigError
-from taichi_sph.study import load_study, open_study, run_study, study_files
+from taichi_sph.result_dataset import write_dataset
+from taichi_sph.simulation import run
+from taichi_sph.study import (
+    Launcher,
+    load_study,
+    open_study,
+    run_file_complete,
+    run_file_problem,
+    run_study,
+    study_files,
+)
+
+from .helpers_restart import assert_same_run
 
 TINY_BASE = """
 description = "tiny test study"
@@ -222,3 +237,102 @@ def test_a_crashing_worker_is_recorded_and_the_study_goes_on(tmp_path):
     assert status["cpu"] == "completed"
     assert status["cuda"].startswith("failed: worker exit code 1")
     assert "not available" in status["cuda"]
+
+
+def test_sigterm_stops_the_study_and_a_rerun_continues_bit_for_bit(tmp_path, capsys):
+    # Two runs of about 3,000 steps, one at a time: SIGTERM to the study during the
+    # first leaves its checkpoint and an "interrupted" run file, and the second unstarted.
+    path = tmp_path / "long.toml"
+    path.write_text(
+        TINY_BASE.replace("settle_steps = 20", "settle_steps = 3000")
+        + '\n[axes]\n"case.nx" = [40, 60]\n'
+    )
+    out = tmp_path / "out"
+    first = out / "runs" / "lock-exchange_s0.910_nx40_dh1.00.nc"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "taichi_sph.cli", "study", str(path), "--out", str(out), "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and not step_files(folder_for(first)):
+        time.sleep(0.02)
+    process.send_signal(signal.SIGTERM)  # to the study only: it forwards it
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 143, err
+    assert "Traceback" not in err
+    with xr.open_dataset(first) as ds:
+        assert ds.attrs["status"] == "interrupted"
+    checkpoint_step = int(step_files(folder_for(first))[-1].stem.split("-")[1])
+    status = open_study(out).status.squeeze(["density_ratio", "depth_ratio"])
+    assert status.sel(resolution=40) == "interrupted"
+    assert status.sel(resolution=60) == "interrupted (not started)"
+    capsys.readouterr()
+    assert main(["study", str(path), "--out", str(out)]) == 0
+    assert f"completed (resumed from step {checkpoint_step})" in capsys.readouterr().err
+    assert (open_study(out).status == "completed").all()
+    assert not folder_for(first).exists()
+    point = load_study(path).points[0]
+    threads = os.cpu_count() or 1  # what the study gives its one worker
+    reference = run(point.config.replace(runtime={"threads": threads})).dataset
+    reference_file = write_dataset(reference, tmp_path / "reference.nc")
+    with xr.open_dataset(first) as resumed, xr.open_dataset(reference_file) as never_stopped:
+        assert_same_run(resumed.load(), never_stopped.load())
+
+
+def test_a_truncated_run_file_is_reported_and_run_again(tmp_path, capsys):
+    path = tiny_study(tmp_path, '"case.nx" = [40]')
+    out = tmp_path / "out"
+    run_study(path, out=out, progress=False)
+    run_file = out / "runs" / "lock-exchange_s0.910_nx40_dh1.00.nc"
+    data = run_file.read_bytes()
+    run_file.write_bytes(data[: len(data) * 3 // 4])
+    assert run_file_problem(run_file).startswith(f"unreadable run file {run_file}")
+    assert not run_file_complete(run_file)
+    capsys.readouterr()
+    run_study(path, out=out, progress=True)
+    err = capsys.readouterr().err
+    assert f"unreadable run file {run_file}" in err and "run again" in err
+    assert run_file_complete(run_file)
+
+
+def test_a_killed_worker_fails_its_run_the_study_goes_on_and_a_rerun_resumes(
+    tmp_path, monkeypatch, capsys
+):
+    # The first worker is SIGKILLed (as by the out-of-memory killer) after its
+    # first checkpoint: its run is marked failed with the reason, the second run
+    # completes, and a rerun continues the killed one from its checkpoint.
+    path = tmp_path / "long.toml"
+    path.write_text(
+        TINY_BASE.replace("settle_steps = 20", "settle_steps = 3000")
+        + '\n[axes]\n"case.nx" = [40, 60]\n'
+    )
+    out = tmp_path / "out"
+    first = out / "runs" / "lock-exchange_s0.910_nx40_dh1.00.nc"
+    original = Launcher.start
+    killed: list = []
+
+    def start_then_kill_the_first(self, command):
+        child = original(self, command)
+        if not killed:
+            killed.append(child)
+
+            def kill_after_a_checkpoint():
+                while not step_files(folder_for(first)) and child.poll() is None:
+                    time.sleep(0.02)
+                child.kill()
+
+            threading.Thread(target=kill_after_a_checkpoint, daemon=True).start()
+        return child
+
+    monkeypatch.setattr(Launcher, "start", start_then_kill_the_first)
+    status = open_study(run_study(path, out=out, progress=False)).status
+    status = status.squeeze(["density_ratio", "depth_ratio"])
+    assert str(status.sel(resolution=40).item()).startswith("failed: worker killed by signal 9")
+    assert status.sel(resolution=60) == "completed"
+    assert not first.exists() and step_files(folder_for(first))
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert (open_study(run_study(path, out=out, progress=True)).status == "completed").all()
+    assert "completed (resumed from step" in capsys.readouterr().err
