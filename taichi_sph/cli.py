@@ -7,6 +7,7 @@ writes what it has and exits 1.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import tempfile
 import time
@@ -70,17 +71,40 @@ class Progress:
         self.stream.flush()
 
 
+def _number(text: str) -> float:
+    """A finite float (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from error
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
 def _floats(text: str) -> tuple[float, ...]:
     try:
-        return tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError as error:
+        return tuple(_number(v) for v in text.split(",") if v.strip())
+    except argparse.ArgumentTypeError as error:
         raise argparse.ArgumentTypeError(
-            f"expected comma-separated numbers, got {text!r}"
+            f"expected comma-separated finite numbers, got {text!r}"
         ) from error
 
 
+def _one_line(message: object) -> str:
+    """``message`` with line breaks shown as ``\\n``, so every error is one line."""
+    return str(message).replace("\r", "\\r").replace("\n", "\\n")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``taichi-sph run: error: ...``, exit code 2)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{_one_line(self.prog)}: error: {_one_line(message)}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="taichi-sph", description="Two-phase WCSPH lock-exchange solver (Taichi)."
     )
     commands = parser.add_subparsers(dest="command", required=True)
@@ -90,13 +114,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("case", choices=CASES, help="lock-exchange, static (Fig. 11) or tank")
     run.add_argument(
         "--density-light",
-        type=float,
+        type=_number,
         default=defaults_case.density_light,
         help="light fluid rest density rho1, kg m-3 (default %(default)s)",
     )
     run.add_argument(
         "--density-heavy",
-        type=float,
+        type=_number,
         default=defaults_case.density_heavy,
         help="heavy fluid rest density rho2, kg m-3 (default %(default)s)",
     )
@@ -108,20 +132,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--depth-ratio",
-        type=float,
+        type=_number,
         default=defaults_case.depth_ratio,
         help="D/H of the heavy fluid in the lock, in (0, 1] (default 1)",
     )
     run.add_argument("--free-surface", action="store_true", help="no lid: a free surface")
     run.add_argument(
         "--t-star-end",
-        type=float,
+        type=_number,
         default=defaults_out.t_star_end,
         help="last output time in t* = t sqrt(g'/H) (default %(default)s)",
     )
     run.add_argument(
         "--output-interval",
-        type=float,
+        type=_number,
         default=defaults_out.output_interval,
         help="output spacing in t* (default %(default)s)",
     )
@@ -155,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--checkpoint-minutes",
-        type=float,
+        type=_number,
         default=defaults_checkpoint.every_seconds / 60,
         metavar="MINUTES",
         help="also checkpoint after this much wall time (default %(default)g)",
@@ -200,7 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
     snapshot.add_argument("run_file", type=Path, help="a run's netCDF file")
     which = snapshot.add_mutually_exclusive_group()
     which.add_argument(
-        "--t-star", type=float, default=None, help="the snapshot nearest this t* (default: all)"
+        "--t-star", type=_number, default=None, help="the snapshot nearest this t* (default: all)"
     )
     which.add_argument("--all", action="store_true", help="every stored snapshot (default)")
     snapshot.add_argument(
@@ -498,18 +522,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "report":
             return _report_command(args)
     except ConfigError as error:
-        print(f"taichi-sph: error: {error}", file=sys.stderr)
+        print(f"taichi-sph: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_USAGE
     except RuntimeError as error:
         if "not available" in str(error):
-            print(f"taichi-sph: error: {error}", file=sys.stderr)
+            print(f"taichi-sph: error: {_one_line(error)}", file=sys.stderr)
             return EXIT_USAGE
         raise
     except KeyboardInterrupt:
         print("taichi-sph: interrupted", file=sys.stderr)
         return 130
     except OSError as error:  # e.g. a full disk: earlier results and checkpoints are intact
-        print(f"taichi-sph: error: {error}", file=sys.stderr)
+        print(f"taichi-sph: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_USAGE
 

@@ -304,6 +304,10 @@ class RuntimeConfig:
         )
 
 
+MAX_OUTPUT_TIMES = 100_000
+"""Most output times a run may have (``t_star_end / output_interval``)."""
+
+
 @dataclass(frozen=True)
 class OutputConfig:
     """What a run records.
@@ -319,6 +323,8 @@ class OutputConfig:
         output time; values past ``t_star_end`` are dropped).
     profile_bin:
         Cell size of the fixed profile grid, m (0.01).
+
+    At most :data:`MAX_OUTPUT_TIMES` output times are allowed.
     """
 
     t_star_end: float = 8.0
@@ -334,6 +340,11 @@ class OutputConfig:
         )
         _require(all(t >= 0 for t in self.snapshot_t_star), "snapshot times must be >= 0 (t*)")
         _require(self.profile_bin > 0, "profile_bin must be positive (m)")
+        _require(
+            self.t_star_end / self.output_interval <= MAX_OUTPUT_TIMES,
+            f"t_star_end / output_interval must be at most {MAX_OUTPUT_TIMES} output times, "
+            f"got {self.t_star_end / self.output_interval:g}",
+        )
 
     def output_times(self) -> list[float]:
         """Output times in t*, from 0 to ``t_star_end`` inclusive, plus snapshot times."""
@@ -444,6 +455,11 @@ def _coerce(value: Any, hint: Any, key: str) -> Any:
         if option is int and isinstance(value, int) and not isinstance(value, bool):
             return value
         if option is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            _require(
+                isinstance(value, float) or abs(value) < 2**1023,
+                f"{key} is too large, got {value!r}",
+            )
+            _require(math.isfinite(value), f"{key} must be a finite number, got {value!r}")
             return float(value)
         if option is str and isinstance(value, str):
             return value

@@ -185,7 +185,13 @@ def load_study(name_or_path: str | os.PathLike) -> Study:
     """Read and validate a study (every point's configuration is built and checked)."""
     path = resolve_study(name_or_path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as error:
+        raise ConfigError(
+            f"{path}: not UTF-8 text ({error.reason} at byte {error.start})"
+        ) from error
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot be read ({error.strerror or error})") from error
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"{path}: malformed TOML: {error}") from error
     unknown = set(data) - STUDY_KEYS

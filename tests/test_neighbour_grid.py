@@ -1,7 +1,11 @@
-"""The cell grid finds exactly the brute-force neighbours, before and after reordering."""
+"""The cell grid finds exactly the brute-force neighbours, before and after reordering,
+and on any cloud of particles (hypothesis)."""
 
 import numpy as np
+import pytest
 import taichi as ti
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from taichi_sph import runtime
 from taichi_sph.config import RuntimeConfig
@@ -82,3 +86,68 @@ def test_grid_equals_brute_force_on_random_particles():
     cells = np.floor((position.to_numpy() - (-0.06, -0.03)) / RADIUS)
     flat = cells[:, 1] * grid.nx + cells[:, 0]
     assert np.all(np.diff(flat) >= 0)
+
+
+CAPACITY = 120
+
+
+@pytest.fixture(scope="module")
+def cloud_grid():
+    """One grid and fields for up to CAPACITY particles, reused by every example."""
+    runtime.init(RuntimeConfig(precision="f64"))
+    position = ti.Vector.field(2, ti.f64, CAPACITY)
+    found = ti.field(ti.i32, (CAPACITY, CAPACITY))
+    count = ti.field(ti.i32, CAPACITY)
+    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), RADIUS, CAPACITY)
+
+    @ti.kernel
+    def gather(n: ti.i32):
+        # Slot k holds input particle grid.order[k]; neighbours recorded by input index.
+        for k in range(n):
+            i = grid.order[k]
+            count[i] = 0
+            cell = grid.cell_coordinates(position[i])
+            for dz in ti.static(range(-1, 2)):
+                first, end = grid.row_range(cell, dz)
+                for slot in range(first, end):
+                    j = grid.order[slot]
+                    if j != i and (position[i] - position[j]).norm() < RADIUS:
+                        found[i, count[i]] = j
+                        count[i] += 1
+
+    return position, found, count, grid, gather
+
+
+coordinates = st.tuples(
+    st.floats(-0.1, 0.4, allow_nan=False), st.floats(-0.06, 0.18, allow_nan=False)
+)
+clouds = st.lists(coordinates, min_size=1, max_size=CAPACITY // 2).flatmap(
+    lambda points: st.lists(st.sampled_from(points), max_size=CAPACITY // 2).map(
+        lambda repeats: points + repeats  # coincident particles too
+    )
+)
+
+
+@settings(max_examples=40, deadline=None)
+@given(points=clouds)
+def test_grid_equals_brute_force_on_any_particle_cloud(cloud_grid, points):
+    # Particles anywhere, outside the grid (clamped to its edge cells) and on top
+    # of each other: the grid finds exactly the pairs closer than RADIUS. Pairs
+    # within 1e-12 m of RADIUS may go either way (round-off).
+    position, found, count, grid, gather = cloud_grid
+    n = len(points)
+    padded = np.zeros((CAPACITY, 2))
+    padded[:n] = points
+    position.from_numpy(padded)
+    grid.sort(position, n)
+    gather(n)
+    counts, neighbours = count.to_numpy(), found.to_numpy()
+    xy = np.asarray(points)
+    distance = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+    for i in range(n):
+        got = set(neighbours[i, : counts[i]].tolist())
+        assert len(got) == counts[i], "a neighbour found twice"
+        others = np.arange(n) != i
+        sure = set(np.flatnonzero(others & (distance[i] < RADIUS - 1e-12)).tolist())
+        maybe = set(np.flatnonzero(others & (np.abs(distance[i] - RADIUS) <= 1e-12)).tolist())
+        assert sure <= got <= sure | maybe, i
