@@ -314,9 +314,8 @@ class Checkpointer:
             self.keep_good()
 
     def keep_good(self) -> None:
-        """Remember the current state as the last good one (a copy)."""
-        state = {k: np.copy(v) for k, v in self.solver.save_state().items()}
-        self._good = (state, self.record.recorded)
+        """Remember the current state as the last good one (``save_state`` copies)."""
+        self._good = (self.solver.save_state(), self.record.recorded)
 
     def write(self) -> Path | None:
         """Write a periodic checkpoint now and prune old ones (``None`` without a policy)."""
