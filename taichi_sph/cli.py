@@ -337,17 +337,10 @@ def _run_command(args: argparse.Namespace) -> int:
         ),
     )
     resume = None
+    problems: list[str] = []
     if args.resume:
-        problems: list[str] = []
         resume = latest_checkpoint(policy.folder, problems)
-        for problem in problems:
-            print(f"taichi-sph: warning: skipped {problem}", file=sys.stderr)
-        if resume is None:
-            print(
-                f"taichi-sph: no checkpoint in {policy.folder}; starting from the beginning",
-                file=sys.stderr,
-            )
-        else:
+        if resume is not None:
             check_resumable(resume, config)
     elif step_files(policy.folder):
         raise ConfigError(
@@ -356,6 +349,15 @@ def _run_command(args: argparse.Namespace) -> int:
         )
     check_writable(args.out)
     check_writable(policy.folder / "step.npz")
+    for problem in problems:  # only now: a refused command line prints one line
+        print(f"taichi-sph: warning: skipped {_one_line(problem)}", file=sys.stderr)
+    if args.resume:
+        print(
+            f"taichi-sph: resuming from {resume.path}"
+            if resume is not None
+            else f"taichi-sph: no checkpoint in {policy.folder}; starting from the beginning",
+            file=sys.stderr,
+        )
     progress = None if args.quiet else Progress()
     frames = None
     if args.frames is not None:
@@ -363,8 +365,6 @@ def _run_command(args: argparse.Namespace) -> int:
 
         frames = FrameWriter(config, args.frames)
     with stop_on_signals() as stop:
-        if resume is not None:
-            print(f"taichi-sph: resuming from {resume.path}", file=sys.stderr)
         result = run(
             config,
             progress=progress,

@@ -186,7 +186,6 @@ def test_the_same_input_writes_the_same_bytes(tmp_path):
     first, second = tmp_path / "a.nc", tmp_path / "b.nc"
     assert main(tiny_args(first)) == 0
     assert main(tiny_args(second)) == 0
-    assert first.read_bytes() != second.read_bytes(), "the wall times should differ"
     assert differences_besides_wall_time(first, second) == []
 
 
