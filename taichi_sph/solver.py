@@ -27,7 +27,7 @@ import taichi as ti
 
 from . import runtime
 from .config import SimulationConfig
-from .equation_of_state import pressure, sound_speed, sound_speed_np
+from .equation_of_state import pressure, sound_speed
 from .initial_conditions import InitialState, Phase, Walls, build_initial_state
 from .momentum import (
     artificial_viscosity,
@@ -457,12 +457,12 @@ class Solver:
     def _checked_time_step(self) -> float:
         dt = self.time_step()
         if not math.isfinite(dt) or dt <= 0.0:
-            state = self._particle_state()
+            self._update_pressure()  # sound speeds of the current densities
+            state = self.fluid.to_numpy(("smoothing_length", "sound_speed"))
             with np.errstate(all="ignore"):
-                sound = sound_speed_np(
-                    state["density"], state["rest_density"], self.reference_pressure, self.gamma
+                limit = (
+                    self.courant_factor * state["smoothing_length"] / (2.0 * state["sound_speed"])
                 )
-                limit = self.courant_factor * state["smoothing_length"] / (2.0 * sound)
             badness = np.where(np.isfinite(limit) & (limit > 0), -limit, np.inf)
             raise self._failure(
                 f"time step collapsed to {dt!r} s", "time_step", badness, badness > -np.inf
