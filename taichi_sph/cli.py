@@ -7,6 +7,7 @@ writes what it has and exits 1.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import tempfile
 import time
@@ -18,6 +19,7 @@ from .config import (
     PRECISIONS,
     SCHEME_PRESETS,
     CaseConfig,
+    CheckpointConfig,
     ConfigError,
     OutputConfig,
     RuntimeConfig,
@@ -71,32 +73,56 @@ class Progress:
         self.stream.flush()
 
 
+def _number(text: str) -> float:
+    """A finite float (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from error
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
 def _floats(text: str) -> tuple[float, ...]:
     try:
-        return tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError as error:
+        return tuple(_number(v) for v in text.split(",") if v.strip())
+    except argparse.ArgumentTypeError as error:
         raise argparse.ArgumentTypeError(
-            f"expected comma-separated numbers, got {text!r}"
+            f"expected comma-separated finite numbers, got {text!r}"
         ) from error
 
 
+def _one_line(message: object) -> str:
+    """``message`` with line breaks shown as ``\\n``, so every error is one line."""
+    return str(message).replace("\r", "\\r").replace("\n", "\\n")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``taichi-sph run: error: ...``, exit code 2)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{_one_line(self.prog)}: error: {_one_line(message)}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="taichi-sph", description="Two-phase WCSPH lock-exchange solver (Taichi)."
     )
     commands = parser.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="run one case and write a netCDF result file")
     defaults_case, defaults_scheme, defaults_out = CaseConfig(), SchemeConfig(), OutputConfig()
+    defaults_checkpoint = CheckpointConfig()
     run.add_argument("case", choices=CASES, help="lock-exchange, static (Fig. 11) or tank")
     run.add_argument(
         "--density-light",
-        type=float,
+        type=_number,
         default=defaults_case.density_light,
         help="light fluid rest density rho1, kg m-3 (default %(default)s)",
     )
     run.add_argument(
         "--density-heavy",
-        type=float,
+        type=_number,
         default=defaults_case.density_heavy,
         help="heavy fluid rest density rho2, kg m-3 (default %(default)s)",
     )
@@ -108,20 +134,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--depth-ratio",
-        type=float,
+        type=_number,
         default=defaults_case.depth_ratio,
         help="D/H of the heavy fluid in the lock, in (0, 1] (default 1)",
     )
     run.add_argument("--free-surface", action="store_true", help="no lid: a free surface")
     run.add_argument(
         "--t-star-end",
-        type=float,
+        type=_number,
         default=defaults_out.t_star_end,
         help="last output time in t* = t sqrt(g'/H) (default %(default)s)",
     )
     run.add_argument(
         "--output-interval",
-        type=float,
+        type=_number,
         default=defaults_out.output_interval,
         help="output spacing in t* (default %(default)s)",
     )
@@ -151,6 +177,27 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=Path("results/run.nc"), help="result file (default %(default)s)"
     )
     run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=defaults_checkpoint.every_steps,
+        metavar="STEPS",
+        help="steps between checkpoints in OUT.checkpoint/, the last two kept "
+        "(default %(default)s; 0: only when stopped by a signal)",
+    )
+    run.add_argument(
+        "--checkpoint-minutes",
+        type=_number,
+        default=defaults_checkpoint.every_seconds / 60,
+        metavar="MINUTES",
+        help="also checkpoint after this much wall time (default %(default)g)",
+    )
+    run.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from the newest valid checkpoint of --out (same arguments); "
+        "without one, start from the beginning",
+    )
     run.add_argument(
         "--frames",
         type=Path,
@@ -185,7 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     snapshot.add_argument("run_file", type=Path, help="a run's netCDF file")
     which = snapshot.add_mutually_exclusive_group()
     which.add_argument(
-        "--t-star", type=float, default=None, help="the snapshot nearest this t* (default: all)"
+        "--t-star", type=_number, default=None, help="the snapshot nearest this t* (default: all)"
     )
     which.add_argument("--all", action="store_true", help="every stored snapshot (default)")
     snapshot.add_argument(
@@ -281,27 +328,84 @@ def check_writable(path: Path) -> None:
 
 
 def _run_command(args: argparse.Namespace) -> int:
+    from .checkpoint import (
+        CheckpointPolicy,
+        check_resumable,
+        discard,
+        folder_for,
+        latest_checkpoint,
+        step_files,
+    )
+    from .interruption import stop_on_signals
     from .result_dataset import write_dataset
     from .simulation import run
 
     config = config_from_args(args)
+    policy = CheckpointPolicy(
+        folder_for(args.out),
+        CheckpointConfig(
+            every_steps=args.checkpoint_every, every_seconds=60.0 * args.checkpoint_minutes
+        ),
+    )
+    resume = None
+    problems: list[str] = []
+    if args.resume:
+        resume = latest_checkpoint(policy.folder, problems)
+        if resume is not None:
+            check_resumable(resume, config)
+    elif step_files(policy.folder):
+        raise ConfigError(
+            f"{policy.folder} holds checkpoints of an earlier run: add --resume to continue "
+            "it, or delete the folder"
+        )
     check_writable(args.out)
+    check_writable(policy.folder / "step.npz")
+    for problem in problems:  # only now: a refused command line prints one line
+        print(f"taichi-sph: warning: skipped {_one_line(problem)}", file=sys.stderr)
+    if args.resume:
+        print(
+            f"taichi-sph: resuming from {resume.path}"
+            if resume is not None
+            else f"taichi-sph: no checkpoint in {policy.folder}; starting from the beginning",
+            file=sys.stderr,
+        )
     progress = None if args.quiet else Progress()
     frames = None
     if args.frames is not None:
         from .rendering import FrameWriter
 
         frames = FrameWriter(config, args.frames)
-    result = run(config, progress=progress, on_snapshot=frames)
-    path = write_dataset(result.dataset, args.out)
-    ds = result.dataset
-    fr = ds.froude_number.sel(current="dense").item()
-    print(
-        f"{result.status}: {path} ({result.steps} steps, {result.wall_seconds:.1f} s wall); "
-        f"dense-front Froude number {fr:.3f}",
-        file=sys.stderr,
-    )
-    return EXIT_OK if result.completed else EXIT_FAILED
+    with stop_on_signals() as stop:
+        result = run(
+            config,
+            progress=progress,
+            on_snapshot=frames,
+            checkpoints=policy,
+            resume=resume,
+            stop=stop,
+        )
+        try:
+            path = write_dataset(result.dataset, args.out)
+        except OSError as error:
+            raise OSError(
+                error.errno, f"cannot write {args.out}: {error.strerror or error}"
+            ) from error
+    done = f"{result.status}: {path} ({result.steps} steps, {result.wall_seconds:.1f} s wall)"
+    if result.interrupted:
+        print(
+            f"{done}; checkpoint {result.checkpoint}; continue with the same arguments "
+            "and --resume",
+            file=sys.stderr,
+        )
+        return stop.exit_code
+    if result.completed:
+        discard(policy.folder)
+        fr = result.dataset.froude_number.sel(current="dense").item()
+        print(f"{done}; dense-front Froude number {fr:.3f}", file=sys.stderr)
+        return EXIT_OK
+    discard(policy.folder, keep_last_good=True)
+    print(f"{done}; last good state in {result.checkpoint}", file=sys.stderr)
+    return EXIT_FAILED
 
 
 def _study_list() -> int:
@@ -334,6 +438,7 @@ def _study_show(name: str | None) -> int:
 
 
 def _study_command(args: argparse.Namespace) -> int:
+    from .interruption import stop_on_signals
     from .study import load_study, open_study, run_study
 
     if args.target == "list":
@@ -346,18 +451,23 @@ def _study_command(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path("results") / study.name
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} exists and is not a directory")
-    path = run_study(
-        args.target,
-        out=out,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        force=args.force,
-        progress=not args.quiet,
-    )
+    with stop_on_signals() as stop:
+        path = run_study(
+            args.target,
+            out=out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            force=args.force,
+            progress=not args.quiet,
+            stop=stop,
+        )
     with open_study(path) as ds:
         completed = int(ds.attrs["completed"])
         total = int(ds.attrs["runs"])
     print(f"{completed}/{total} runs completed: {path}", file=sys.stderr)
+    if stop.requested:
+        print("taichi-sph: stopped; rerun the same command to continue", file=sys.stderr)
+        return stop.exit_code
     return EXIT_OK if completed == total else EXIT_FAILED
 
 
@@ -423,16 +533,19 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "report":
             return _report_command(args)
     except ConfigError as error:
-        print(f"taichi-sph: error: {error}", file=sys.stderr)
+        print(f"taichi-sph: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_USAGE
     except RuntimeError as error:
         if "not available" in str(error):
-            print(f"taichi-sph: error: {error}", file=sys.stderr)
+            print(f"taichi-sph: error: {_one_line(error)}", file=sys.stderr)
             return EXIT_USAGE
         raise
     except KeyboardInterrupt:
         print("taichi-sph: interrupted", file=sys.stderr)
         return 130
+    except OSError as error:  # e.g. a full disk: earlier results and checkpoints are intact
+        print(f"taichi-sph: error: {_one_line(error)}", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_USAGE
 
 

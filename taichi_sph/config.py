@@ -397,6 +397,10 @@ class RuntimeConfig:
         )
 
 
+MAX_OUTPUT_TIMES = 100_000
+"""Most output times a run may have (``t_star_end / output_interval``)."""
+
+
 @dataclass(frozen=True)
 class OutputConfig:
     """What a run records.
@@ -412,6 +416,8 @@ class OutputConfig:
         output time; values past ``t_star_end`` are dropped).
     profile_bin:
         Cell size of the fixed profile grid, m (0.01).
+
+    At most :data:`MAX_OUTPUT_TIMES` output times are allowed.
     """
 
     t_star_end: float = 8.0
@@ -427,6 +433,11 @@ class OutputConfig:
         )
         _require(all(t >= 0 for t in self.snapshot_t_star), "snapshot times must be >= 0 (t*)")
         _require(self.profile_bin > 0, "profile_bin must be positive (m)")
+        _require(
+            self.t_star_end / self.output_interval <= MAX_OUTPUT_TIMES,
+            f"t_star_end / output_interval must be at most {MAX_OUTPUT_TIMES} output times, "
+            f"got {self.t_star_end / self.output_interval:g}",
+        )
 
     def output_times(self) -> list[float]:
         """Output times in t*, from 0 to ``t_star_end`` inclusive, plus snapshot times."""
@@ -439,6 +450,41 @@ class OutputConfig:
     def snapshot_times(self) -> list[float]:
         """Snapshot times within the run, in t*."""
         return sorted({round(t, 10) for t in self.snapshot_t_star if t <= self.t_star_end})
+
+
+@dataclass(frozen=True)
+class CheckpointConfig:
+    """How often a run writes checkpoints. Not part of :class:`SimulationConfig`:
+    checkpoints never change results, so a run may resume with other settings.
+
+    Attributes
+    ----------
+    every_steps:
+        Steps between periodic checkpoints, at step counts that are multiples of
+        it (1000: well under 1 % of the run time to write); 0: none (a stop
+        signal still writes one).
+    every_seconds:
+        Wall seconds between periodic checkpoints, whichever comes first (600);
+        ``None``: no time trigger.
+    keep:
+        Periodic checkpoints kept, the newest (2: one survives if the last is
+        damaged).
+    """
+
+    every_steps: int = 1000
+    every_seconds: float | None = 600.0
+    keep: int = 2
+
+    def __post_init__(self) -> None:
+        _require(
+            self.every_steps >= 0, f"checkpoint interval must be >= 0 steps, got {self.every_steps}"
+        )
+        _require(
+            self.every_seconds is None or 0 < self.every_seconds < math.inf,
+            f"checkpoint wall-time interval must be positive and finite (s), "
+            f"got {self.every_seconds}",
+        )
+        _require(self.keep >= 1, f"checkpoints kept must be >= 1, got {self.keep}")
 
 
 @dataclass(frozen=True)
@@ -504,6 +550,11 @@ def _coerce(value: Any, hint: Any, key: str) -> Any:
         if option is int and isinstance(value, int) and not isinstance(value, bool):
             return value
         if option is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            _require(
+                isinstance(value, float) or abs(value) < 2**1023,
+                f"{key} is too large, got {value!r}",
+            )
+            _require(math.isfinite(value), f"{key} must be a finite number, got {value!r}")
             return float(value)
         if option is str and isinstance(value, str):
             return value
