@@ -1,11 +1,17 @@
 """``taichi-sph report STUDY_DIR``: the paper's figures and one table of measured
-numbers beside the paper's and the theory's, as Markdown and offline HTML."""
+numbers beside the paper's and the theory's, as Markdown and offline HTML.
+
+A study with swept fields beyond density ratio, resolution and depth ratio (for
+example ``scheme`` in ``compare-schemes``) gets one table and one set of figures
+per value of those fields, one after the other."""
 
 from __future__ import annotations
 
 import base64
 import html
+import itertools
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,7 +21,7 @@ import xarray as xr
 
 from . import figures
 from .config import ConfigError
-from .study import open_study
+from .study import STUDY_DIMS, open_study
 from .theory import PAPER, shin_froude
 
 TABLE_T_STAR = (2.55, 4.95)
@@ -32,6 +38,7 @@ class Row:
     resolution: int
     depth_ratio: float
     froude: float
+    froude_light: float
     froude_theory: float
     froude_paper: float
     depth_over_h: float
@@ -63,6 +70,7 @@ def table_rows(ds: xr.Dataset) -> list[Row]:
                 nx,
                 d,
                 froude,
+                float(one.froude_number.sel(current="light")),
                 float(shin_froude(d)),
                 paper_fr,
                 mean_depth / depth,
@@ -94,15 +102,15 @@ def _f(value: float, digits: int = 3) -> str:
 def markdown_table(rows: list[Row]) -> str:
     """The table as Markdown."""
     head = (
-        "| s | nx | D/H | Fr_H | Fr_H theory (Shin) | Fr_H paper | h/H | h/H theory "
-        "| front t*=2.55 (m) | paper | front t*=4.95 (m) | paper |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| s | nx | D/H | Fr_H | Fr_H light | Fr_H theory (Shin) | Fr_H paper | h/H "
+        "| h/H theory | front t*=2.55 (m) | paper | front t*=4.95 (m) | paper |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = [
         f"| {r.density_ratio:g} | {r.resolution} | {r.depth_ratio:g} | {_f(r.froude)} | "
-        f"{_f(r.froude_theory)} | {_f(r.froude_paper)} | {_f(r.depth_over_h)} | "
-        f"{_f(r.depth_over_h_theory)} | {_f(r.front[0])} | {_f(r.front_paper[0])} | "
-        f"{_f(r.front[1])} | {_f(r.front_paper[1])} |"
+        f"{_f(r.froude_light)} | {_f(r.froude_theory)} | {_f(r.froude_paper)} | "
+        f"{_f(r.depth_over_h)} | {_f(r.depth_over_h_theory)} | {_f(r.front[0])} | "
+        f"{_f(r.front_paper[0])} | {_f(r.front[1])} | {_f(r.front_paper[1])} |"
         for r in rows
     ]
     return head + "\n".join(lines) + "\n"
@@ -136,6 +144,47 @@ def _figures_for(ds: xr.Dataset) -> dict[str, tuple[str, object]]:
     return chosen
 
 
+def study_subsets(ds: xr.Dataset) -> list[tuple[str, xr.Dataset]]:
+    """``(label, subset)`` for every combination of the swept fields beyond the
+    base dimensions (one ``("", ds)`` when there are none), e.g. ``"scheme = paper"``."""
+    extra = [d for d in ds.status.dims if d not in STUDY_DIMS]
+    if not extra:
+        return [("", ds)]
+    subsets = []
+    for combo in itertools.product(*(ds[d].values.tolist() for d in extra)):
+        where = dict(zip(extra, combo, strict=True))
+        label = ", ".join(f"{d} = {v}" for d, v in where.items())
+        subsets.append((label, ds.sel(where)))
+    return subsets
+
+
+@dataclass(frozen=True)
+class Part:
+    """The table and figures of one subset of a study."""
+
+    label: str
+    rows: list[Row]
+    figures: list[tuple[str, Path | None, str]]
+    """``(title, png or None, why not drawn)``."""
+
+
+def _part(label: str, ds: xr.Dataset, out: Path) -> Part:
+    slug = re.sub(r"[^A-Za-z0-9.]+", "-", label).strip("-")
+    drawn = []
+    for name, (title, make) in _figures_for(ds).items():
+        try:
+            fig = make(ds)
+        except ConfigError as error:
+            drawn.append((title, None, str(error)))
+            continue
+        png = out / (f"{name}_{slug}.png" if slug else f"{name}.png")
+        fig.savefig(png, dpi=110)
+        plt.close(fig)
+        drawn.append((title, png, ""))
+    rows = table_rows(ds) if "lock-exchange" in str(ds.attrs.get("case", "")) else []
+    return Part(label, rows, drawn)
+
+
 def write_report(study_dir: str | os.PathLike) -> Path:
     """Write ``STUDY_DIR/report/index.md`` and ``index.html`` with PNG figures."""
     study_dir = Path(study_dir)
@@ -150,36 +199,27 @@ def write_report(study_dir: str | os.PathLike) -> Path:
         raise ConfigError(f"{path} is not a study dataset (no status or density_ratio)")
     out = path.parent / "report"
     out.mkdir(parents=True, exist_ok=True)
-    sections = []
-    for name, (title, make) in _figures_for(ds).items():
-        try:
-            fig = make(ds)
-        except ConfigError as error:
-            sections.append((title, None, str(error)))
-            continue
-        png = out / f"{name}.png"
-        fig.savefig(png, dpi=110)
-        plt.close(fig)
-        sections.append((title, png, ""))
-    rows = table_rows(ds) if "lock-exchange" in str(ds.attrs.get("case", "")) else []
-    table = markdown_table(rows) if rows else "No completed lock-exchange runs.\n"
+    parts = [_part(label, subset, out) for label, subset in study_subsets(ds)]
     study = ds.attrs.get("study", path.parent.name)
     status = ", ".join(f"{k}: {v}" for k, v in _status_counts(ds).items())
-    md = [
-        f"# Study `{study}`\n",
-        f"{ds.attrs.get('description', '')}\n",
-        f"Runs: {status}.\n",
-        "## Measured numbers\n",
-        "Fr_H = U / sqrt(g' H) of the dense front; h/H is the dense current's mean depth "
-        f"over t* >= {DEPTH_FROM_T_STAR:g}. Theory: Shin, Dalziel & Linden (2004), h = D/2; "
-        "paper: its s = 0.91 values at 300 x 30 (SCHEME.md section 4).\n",
-        table,
-    ]
-    for title, png, error in sections:
-        md.append(f"## {title}\n")
-        md.append(f"![{title}]({png.name})\n" if png else f"Not drawn: {error}\n")
+    legend = (
+        "Fr_H = U / sqrt(g' H) of the dense front (and of the light one); h/H is the dense "
+        f"current's mean depth over t* >= {DEPTH_FROM_T_STAR:g}. Theory: Shin, Dalziel & "
+        "Linden (2004), h = D/2; paper: its s = 0.91 values at 300 x 30 (SCHEME.md section 4)."
+    )
+    md = [f"# Study `{study}`\n", f"{ds.attrs.get('description', '')}\n", f"Runs: {status}.\n"]
+    for part in parts:
+        level = "##" if not part.label else "###"
+        if part.label:
+            md.append(f"## {part.label}\n")
+        md.append(f"{level} Measured numbers\n")
+        md.append(legend + "\n")
+        md.append(markdown_table(part.rows) if part.rows else "No completed lock-exchange runs.\n")
+        for title, png, error in part.figures:
+            md.append(f"{level} {title}\n")
+            md.append(f"![{title}]({png.name})\n" if png else f"Not drawn: {error}\n")
     (out / "index.md").write_text("\n".join(md))
-    (out / "index.html").write_text(_html(str(study), md, sections, rows))
+    (out / "index.html").write_text(_html(str(study), md[1], md[2], legend, parts))
     return out / "index.md"
 
 
@@ -188,57 +228,63 @@ def _status_counts(ds: xr.Dataset) -> dict[str, int]:
     return {str(v).split(":")[0]: int(c) for v, c in zip(values, counts, strict=True)}
 
 
-def _html(study: str, md: list[str], sections, rows: list[Row]) -> str:
-    parts = [
+def _html(study: str, description: str, status: str, legend: str, parts: list[Part]) -> str:
+    html_parts = [
         f"<html><head><meta charset='utf-8'><title>{html.escape(study)}</title>"
         "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
         "table{border-collapse:collapse}td,th{border:1px solid #999;padding:2px 6px}"
         "img{max-width:100%}</style></head><body>",
         f"<h1>Study {html.escape(study)}</h1>",
-        f"<p>{html.escape(md[1])}</p>",
-        f"<p>{html.escape(md[2])}</p>",
-        "<h2>Measured numbers</h2>",
-        f"<p>{html.escape(md[4])}</p>",
+        f"<p>{html.escape(description)}</p>",
+        f"<p>{html.escape(status)}</p>",
     ]
-    if rows:
-        header = [
-            "s",
-            "nx",
-            "D/H",
-            "Fr_H",
-            "Fr_H theory",
-            "Fr_H paper",
-            "h/H",
-            "h/H theory",
-            "front t*=2.55 (m)",
-            "paper",
-            "front t*=4.95 (m)",
-            "paper",
-        ]
-        parts.append("<table><tr>" + "".join(f"<th>{h}</th>" for h in header) + "</tr>")
-        for r in rows:
-            cells = [
-                f"{r.density_ratio:g}",
-                str(r.resolution),
-                f"{r.depth_ratio:g}",
-                _f(r.froude),
-                _f(r.froude_theory),
-                _f(r.froude_paper),
-                _f(r.depth_over_h),
-                _f(r.depth_over_h_theory),
-                _f(r.front[0]),
-                _f(r.front_paper[0]),
-                _f(r.front[1]),
-                _f(r.front_paper[1]),
-            ]
-            parts.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
-        parts.append("</table>")
-    for title, png, error in sections:
-        parts.append(f"<h2>{html.escape(title)}</h2>")
-        if png:
-            data = base64.b64encode(png.read_bytes()).decode()
-            parts.append(f"<img alt='{html.escape(title)}' src='data:image/png;base64,{data}'>")
-        else:
-            parts.append(f"<p>Not drawn: {html.escape(error)}</p>")
-    parts.append("</body></html>")
-    return "\n".join(parts)
+    header = [
+        "s",
+        "nx",
+        "D/H",
+        "Fr_H",
+        "Fr_H light",
+        "Fr_H theory",
+        "Fr_H paper",
+        "h/H",
+        "h/H theory",
+        "front t*=2.55 (m)",
+        "paper",
+        "front t*=4.95 (m)",
+        "paper",
+    ]
+    for part in parts:
+        if part.label:
+            html_parts.append(f"<h2>{html.escape(part.label)}</h2>")
+        html_parts.append(f"<h3>Measured numbers</h3><p>{html.escape(legend)}</p>")
+        if part.rows:
+            html_parts.append("<table><tr>" + "".join(f"<th>{h}</th>" for h in header) + "</tr>")
+            for r in part.rows:
+                cells = [
+                    f"{r.density_ratio:g}",
+                    str(r.resolution),
+                    f"{r.depth_ratio:g}",
+                    _f(r.froude),
+                    _f(r.froude_light),
+                    _f(r.froude_theory),
+                    _f(r.froude_paper),
+                    _f(r.depth_over_h),
+                    _f(r.depth_over_h_theory),
+                    _f(r.front[0]),
+                    _f(r.front_paper[0]),
+                    _f(r.front[1]),
+                    _f(r.front_paper[1]),
+                ]
+                html_parts.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+            html_parts.append("</table>")
+        for title, png, error in part.figures:
+            html_parts.append(f"<h3>{html.escape(title)}</h3>")
+            if png:
+                data = base64.b64encode(png.read_bytes()).decode()
+                html_parts.append(
+                    f"<img alt='{html.escape(title)}' src='data:image/png;base64,{data}'>"
+                )
+            else:
+                html_parts.append(f"<p>Not drawn: {html.escape(error)}</p>")
+    html_parts.append("</body></html>")
+    return "\n".join(html_parts)

@@ -2,6 +2,7 @@
 DATASET.md schema with known numbers, and on a tiny real study."""
 
 import numpy as np
+import pandas as pd
 import pytest
 import xarray as xr
 
@@ -148,6 +149,22 @@ def test_report_from_a_tiny_real_study(tmp_path, capsys):
         assert (report / f"{png}.png").stat().st_size > 5000
     page = (report / "index.html").read_text()
     assert page.count("data:image/png;base64,") == 4
+
+
+def test_report_splits_a_swept_scheme(tmp_path):
+    # compare-schemes sweeps scheme.name: one table and one figure set per scheme
+    paper = synthetic_study()
+    better = paper.copy(deep=True)
+    better["froude_number"] = better.froude_number * 1.2
+    ds = xr.concat([paper, better], dim=pd.Index(["paper", "improved"], name="scheme"))
+    ds["status"] = ds.status.transpose(..., "scheme")
+    write_dataset(ds, tmp_path / "study.nc")
+    assert main(["report", str(tmp_path)]) == 0
+    text = (tmp_path / "report" / "index.md").read_text()
+    assert "## scheme = paper" in text and "## scheme = improved" in text
+    assert text.count("| 0.91 | 300 | 1 | 0.400 |") == 1
+    assert text.count("| 0.91 | 300 | 1 | 0.480 |") == 1
+    assert (tmp_path / "report" / "current_shapes_scheme-improved.png").is_file()
 
 
 def test_report_of_something_else_is_one_line(tmp_path, capsys):
