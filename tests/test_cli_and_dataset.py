@@ -154,3 +154,15 @@ def test_unstable_run_is_recorded_as_failed(tmp_path):
     ds = xr.open_dataset(path)
     assert ds.attrs["status"].startswith("failed:")
     assert np.isnan(ds.front_position).all()
+
+
+def test_run_with_the_improved_scheme_records_it(tmp_path, capsys):
+    # --scheme improved takes the preset's own defaults (no settling) and the
+    # file records the preset by name and in full
+    out = tmp_path / "improved.nc"
+    argv = ["run", "tank", "--nx", "40", "--scheme", "improved", "--t-star-end", "0.05"]
+    assert main([*argv, "--output-interval", "0.05", "--quiet", "--out", str(out)]) == 0
+    ds = xr.open_dataset(out)
+    assert ds.attrs["scheme"] == "improved"
+    scheme = read_config(ds).scheme
+    assert scheme.wall_model == "dummy" and scheme.settle_steps == 0
