@@ -1,8 +1,11 @@
 """A solver restored from its saved state continues bit for bit (the basis of
 checkpoint and restart): across a Shepard step, gate removal and output times."""
 
+import dataclasses
+
 import numpy as np
 
+from taichi_sph.config import scheme_preset
 from taichi_sph.solver import Solver
 
 from .helpers import small_config
@@ -42,4 +45,19 @@ def test_restore_after_gate_removal_is_bitwise_identical():
     second.restore_state(first.save_state())
     assert second.gate_removed and second.time == 0.05
     assert second.n_boundary == first.n_boundary
+    assert finish(second) == reference
+
+
+def test_improved_preset_restores_bitwise():
+    # Dummy walls, shifting and the background pressure carry no state of their
+    # own between steps: the saved particle state is enough, across a Shepard step.
+    config = dataclasses.replace(CONFIG, scheme=scheme_preset("improved"))
+    reference_solver = Solver(config)
+    reference = finish(reference_solver)
+    first = Solver(config)
+    first.remove_gate()
+    first.advance_to(0.05)
+    assert first.step_count < 40 < reference_solver.step_count
+    second = Solver(config)
+    second.restore_state(first.save_state())
     assert finish(second) == reference
