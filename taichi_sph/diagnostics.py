@@ -198,6 +198,22 @@ def front_speed(time: np.ndarray, front: np.ndarray, tank_depth: float) -> float
     return float(slope)
 
 
+INTERFACE_COLUMN_WIDTH = 0.02
+"""Target width of the columns of :func:`interface_departure`, m."""
+
+
+def interface_columns(tank_length: float, particle_spacing: float) -> np.ndarray:
+    """Edges of columns a whole number of particle spacings wide, as near
+    :data:`INTERFACE_COLUMN_WIDTH` as that allows, across ``[0, tank_length]`` (m).
+
+    Whole particle columns per column, so a flat lattice reads as flat (the fixed
+    1 cm profile columns hold one or two particle columns in turn at dp = 6.7 mm).
+    """
+    width = particle_spacing * max(1, round(INTERFACE_COLUMN_WIDTH / particle_spacing))
+    count = max(1, round(tank_length / width))
+    return np.minimum(width * np.arange(count + 1), tank_length)
+
+
 def interface_departure(
     x: np.ndarray,
     z: np.ndarray,
@@ -207,7 +223,8 @@ def interface_departure(
     x_edges: np.ndarray,
 ) -> tuple[float, float]:
     """Static two-layer test: RMS departure of the dense-layer thickness from the
-    initial flat interface (m), and the share of fluid particles on the wrong side
+    initial flat interface (m) on the columns ``x_edges`` (use
+    :func:`interface_columns`), and the share of fluid particles on the wrong side
     of it (1)."""
     thickness = layer_thickness(x, volume, dense, x_edges)
     rms = float(np.sqrt(np.mean((thickness - interface) ** 2)))

@@ -66,6 +66,7 @@ VARIABLES: dict[str, dict[str, str]] = {
     "interface_rms_departure": {
         "long_name": "RMS departure of the dense-layer thickness from its initial value",
         "units": "m",
+        "comment": "on columns a whole number of particle spacings wide, about 2 cm",
     },
     "crossed_fraction": {
         "long_name": "share of fluid particles on the other phase's side of the initial interface",

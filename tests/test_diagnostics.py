@@ -100,3 +100,24 @@ def test_interface_departure():
     tilted = z < 0.1 + 0.02 * (x - 1.0)
     rms, crossed = diag.interface_departure(x, z, volume, tilted, 0.1, np.linspace(0, 2, 201))
     assert rms > 0.005 and 0.0 < crossed < 0.2
+
+
+@pytest.mark.parametrize("nx", [60, 200, 300, 400, 600])
+def test_a_flat_lattice_reads_flat_at_every_resolution(nx):
+    # 2 m x 0.2 m, the heavy half below: zero departure on interface_columns at
+    # any dp. The fixed 1 cm profile columns would hold one or two particle
+    # columns in turn at dp = 6.67 mm (300 x 30) and read several dp.
+    dp = 2.0 / nx
+    i, k = np.meshgrid(np.arange(nx), np.arange(nx // 10))
+    x, z = (i.ravel() + 0.5) * dp, (k.ravel() + 0.5) * dp
+    volume = np.full(x.shape, dp * dp)
+    interface = (nx // 20) * dp
+    edges = diag.interface_columns(2.0, dp)
+    assert edges[0] == 0.0 and edges[-1] == pytest.approx(2.0)
+    rms, _ = diag.interface_departure(x, z, volume, z < interface, interface, edges)
+    assert rms < 1e-9
+    if nx == 300:
+        aliased, _ = diag.interface_departure(
+            x, z, volume, z < interface, interface, np.linspace(0, 2, 201)
+        )
+        assert aliased > 3 * dp

@@ -160,7 +160,7 @@ def near_unity_static():
 def test_near_unity_static_tank_stays_flat_with_the_improved_preset(near_unity_static):
     # Issue 7's target for the static tank, over 3 s: RMS interface departure
     # below one spacing and under 1 % of particles across the interface.
-    # Measured: improved 0.2-0.4 dp and 0 %; paper 2-3 dp and 3-10 % (below).
+    # Measured: improved at most 0.23 dp and 0 %; paper 1.1-3.6 dp and 5-35 % (below).
     ds = near_unity_static["improved"].dataset
     dp = 0.6 / 60
     assert near_unity_static["improved"].completed

@@ -1,9 +1,9 @@
 """The paper's static two-layer test (its Fig. 11), briefly, in a 0.6 m tank.
 
 The paper finds that this tank does not stay flat; ours does not either: the
-walls stir the layers (docs/wall-calibration.md). Measured at 60 x 20, s = 0.91:
-RMS interface departure 0.6 dp after settling and 3.6 dp at t* = 2, with 5 % and
-12 % of the particles across the initial interface.
+walls stir the layers (docs/validation.md). Measured at 60 x 20, s = 0.91:
+RMS interface departure 0.3 dp after settling and 2.8 dp at t* = 2, with 5 % and
+11 % of the particles across the initial interface.
 """
 
 import numpy as np
@@ -41,7 +41,8 @@ def test_static_case_runs_and_records_its_interface(static_run):
 @pytest.mark.xfail(
     strict=True,
     reason="paper's scheme: the walls stir the two layers "
-    "(measured 3.6 dp RMS, 12 % crossed at t* = 2); issue 7 targets this",
+    "(measured 2.8 dp RMS, 11 % crossed at t* = 2); the improved preset keeps it flat "
+    "(tests/test_improved_scheme.py)",
 )
 def test_static_two_layer_tank_stays_flat(static_run):
     # Issue 7's target: RMS departure below one particle spacing and under 1 % of
