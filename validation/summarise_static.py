@@ -1,8 +1,10 @@
-"""Print the interface disturbance of static two-layer run files as a Markdown table.
+"""Print the stored interface disturbance of static two-layer run files as Markdown.
 
 RMS departure of the dense-layer thickness from flat (in particle spacings) and
 the share of particles across the initial interface, at t = 0, 6 s and 12.2 s
-and the worst up to 12.2 s.
+and the worst up to 12.2 s. Files written before the interface columns were
+fixed (the 1 cm profile columns alias at dp = 6.7 mm) hold an inflated RMS
+departure: recompute it from their snapshots with validation/static_snapshots.py.
 
 python validation/summarise_static.py results/paper-static/runs/*.nc
 """
