@@ -99,20 +99,46 @@ def _f(value: float, digits: int = 3) -> str:
     return "-" if not np.isfinite(value) else f"{value:.{digits}f}"
 
 
+TABLE_HEADER = (
+    "s",
+    "nx",
+    "D/H",
+    "Fr_H",
+    "Fr_H light",
+    "Fr_H theory (Shin)",
+    "Fr_H paper",
+    "h/H",
+    "h/H theory",
+    "front t*=2.55 (m)",
+    "paper",
+    "front t*=4.95 (m)",
+    "paper",
+)
+
+
+def table_cells(r: Row) -> list[str]:
+    """One row of the table as text, in :data:`TABLE_HEADER` order."""
+    return [
+        f"{r.density_ratio:g}",
+        str(r.resolution),
+        f"{r.depth_ratio:g}",
+        _f(r.froude),
+        _f(r.froude_light),
+        _f(r.froude_theory),
+        _f(r.froude_paper),
+        _f(r.depth_over_h),
+        _f(r.depth_over_h_theory),
+        _f(r.front[0]),
+        _f(r.front_paper[0]),
+        _f(r.front[1]),
+        _f(r.front_paper[1]),
+    ]
+
+
 def markdown_table(rows: list[Row]) -> str:
     """The table as Markdown."""
-    head = (
-        "| s | nx | D/H | Fr_H | Fr_H light | Fr_H theory (Shin) | Fr_H paper | h/H "
-        "| h/H theory | front t*=2.55 (m) | paper | front t*=4.95 (m) | paper |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
-    )
-    lines = [
-        f"| {r.density_ratio:g} | {r.resolution} | {r.depth_ratio:g} | {_f(r.froude)} | "
-        f"{_f(r.froude_light)} | {_f(r.froude_theory)} | {_f(r.froude_paper)} | "
-        f"{_f(r.depth_over_h)} | {_f(r.depth_over_h_theory)} | {_f(r.front[0])} | "
-        f"{_f(r.front_paper[0])} | {_f(r.front[1])} | {_f(r.front_paper[1])} |"
-        for r in rows
-    ]
+    head = "| " + " | ".join(TABLE_HEADER) + " |\n" + "|---" * len(TABLE_HEADER) + "|\n"
+    lines = ["| " + " | ".join(table_cells(r)) + " |" for r in rows]
     return head + "\n".join(lines) + "\n"
 
 
@@ -238,43 +264,16 @@ def _html(study: str, description: str, status: str, legend: str, parts: list[Pa
         f"<p>{html.escape(description)}</p>",
         f"<p>{html.escape(status)}</p>",
     ]
-    header = [
-        "s",
-        "nx",
-        "D/H",
-        "Fr_H",
-        "Fr_H light",
-        "Fr_H theory",
-        "Fr_H paper",
-        "h/H",
-        "h/H theory",
-        "front t*=2.55 (m)",
-        "paper",
-        "front t*=4.95 (m)",
-        "paper",
-    ]
     for part in parts:
         if part.label:
             html_parts.append(f"<h2>{html.escape(part.label)}</h2>")
         html_parts.append(f"<h3>Measured numbers</h3><p>{html.escape(legend)}</p>")
         if part.rows:
-            html_parts.append("<table><tr>" + "".join(f"<th>{h}</th>" for h in header) + "</tr>")
+            html_parts.append(
+                "<table><tr>" + "".join(f"<th>{h}</th>" for h in TABLE_HEADER) + "</tr>"
+            )
             for r in part.rows:
-                cells = [
-                    f"{r.density_ratio:g}",
-                    str(r.resolution),
-                    f"{r.depth_ratio:g}",
-                    _f(r.froude),
-                    _f(r.froude_light),
-                    _f(r.froude_theory),
-                    _f(r.froude_paper),
-                    _f(r.depth_over_h),
-                    _f(r.depth_over_h_theory),
-                    _f(r.front[0]),
-                    _f(r.front_paper[0]),
-                    _f(r.front[1]),
-                    _f(r.front_paper[1]),
-                ]
+                cells = table_cells(r)
                 html_parts.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
             html_parts.append("</table>")
         for title, png, error in part.figures:
