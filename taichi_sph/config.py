@@ -218,8 +218,9 @@ class SchemeConfig:
         Pair form of the pressure force: ``"monaghan"``, ``p_i/rho_i^2 +
         p_j/rho_j^2`` (the paper's), or ``"multiphase"``, ``(p_i + p_j)/(rho_i
         rho_j)`` (Colagrossi & Landrini 2003). Across the interface the first
-        turns a uniform pressure ``p`` into a spurious normal force of order
-        ``(1 - s) p / (rho dp)``; the second exerts none.
+        turns a uniform pressure into a spurious force on the rows beside it,
+        proportional to ``(1 - s) p`` (measured 0.08 g at ``p = rho g H``,
+        s = 0.91, on a lattice: as large as g'); the second exerts none.
     particle_shifting:
         ``A`` of the Fickian particle shift ``dr = -A h |v| dt grad C`` applied
         each step (Lind et al. 2012; at most 0.1 dp a step), which keeps the

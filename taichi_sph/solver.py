@@ -158,8 +158,11 @@ class Solver:
         self.wall = WallParticles(len(self.state.wall_position), real)
         cell = 2.0 * self.max_smoothing_length
         walls = self.walls
-        low = np.min([[walls.left, walls.bed], *self.state.wall_position], axis=0) - cell
-        high = np.max([[walls.right, walls.top], *self.state.wall_position], axis=0) + cell
+        walls_and_dummies = np.vstack(
+            [[walls.left, walls.bed], [walls.right, walls.top], self.state.wall_position]
+        )
+        low = walls_and_dummies.min(axis=0) - cell
+        high = walls_and_dummies.max(axis=0) + cell
         origin, extent = tuple(low), tuple(high - low)
         self.grid = NeighbourGrid(origin, extent, cell, n)
         self.boundary_grid = NeighbourGrid(origin, extent, cell, len(self.state.boundary_position))
