@@ -397,7 +397,8 @@ class Solver:
             if r < 2.0 * h:
                 grad_w = wendland_c2_derivative(r, h) / r * r_iw
                 rate += density_rate(mass_w, v_i, grad_w)
-                grad_c += self.particle_spacing * self.particle_spacing * grad_w
+                if ti.static(self.shifting > 0.0):
+                    grad_c += self.particle_spacing * self.particle_spacing * grad_w
         return rate, grad_c
 
     @ti.func
@@ -435,7 +436,8 @@ class Solver:
                         grad_w = wendland_c2_derivative(r, h_ij) / r * r_ij
                         v_j = self.fluid.velocity[j]
                         rate += density_rate(self.fluid.mass[j], v_i - v_j, grad_w)
-                        grad_c += self.fluid.mass[j] / self.fluid.density[j] * grad_w
+                        if ti.static(self.shifting > 0.0):
+                            grad_c += self.fluid.mass[j] / self.fluid.density[j] * grad_w
                         xsph += xsph_correction(
                             self.fluid.mass[j],
                             rho_i,
@@ -463,7 +465,8 @@ class Solver:
                     rate += wall_rate
                     grad_c += wall_grad_c
             self.fluid.density_rate[i] = rate
-            self.fluid.concentration_gradient[i] = grad_c
+            if ti.static(self.shifting > 0.0):
+                self.fluid.concentration_gradient[i] = grad_c
             self.fluid.transport_velocity[i] = xsph  # the XSPH sum; made a velocity by _finish
 
     @ti.kernel
