@@ -19,14 +19,15 @@ PRESSURE_GRADIENTS = {"monaghan": MONAGHAN, "multiphase": MULTIPHASE}
 
 
 @ti.func
-def pressure_term(p_i, rho_i, p_j, rho_j, form: ti.template()):
-    """Pressure part of the momentum pair term, m5 kg-1 s-2: ``p_i/rho_i^2 +
-    p_j/rho_j^2`` (``MONAGHAN``, the paper's) or ``(p_i + p_j)/(rho_i rho_j)``
-    (``MULTIPHASE``, Colagrossi & Landrini 2003), which exerts no force from a
-    uniform pressure across a density jump."""
-    value = p_i / (rho_i * rho_i) + p_j / (rho_j * rho_j)
+def pressure_term(p_i, volume_i, p_j, volume_j, form: ti.template()):
+    """Pressure part of the momentum pair term, m5 kg-1 s-2, from pressures (Pa) and
+    specific volumes ``1/rho`` (m3 kg-1): ``p_i/rho_i^2 + p_j/rho_j^2``
+    (``MONAGHAN``, the paper's) or ``(p_i + p_j)/(rho_i rho_j)`` (``MULTIPHASE``,
+    Colagrossi & Landrini 2003), which exerts no force from a uniform pressure
+    across a density jump."""
+    value = p_i * volume_i * volume_i + p_j * volume_j * volume_j
     if ti.static(form == MULTIPHASE):
-        value = (p_i + p_j) / (rho_i * rho_j)
+        value = (p_i + p_j) * volume_i * volume_j
     return value
 
 

@@ -12,6 +12,8 @@ class FluidParticles:
     ``transport_velocity`` (the XSPH-corrected velocity that moves particles,
     m s-1), ``acceleration`` (m s-2), ``density``, ``rest_density`` (kg m-3),
     ``density_rate`` (kg m-3 s-1), ``pressure`` (Pa), ``sound_speed`` (m s-1),
+    ``specific_volume`` (``1/density``, m3 kg-1), ``tensile_stress`` (the tensile
+    correction's ``R_k``, m2 s-2 kg-1 m3, zero where ``p >= 0``),
     ``smoothing_length`` (m), ``mass`` (kg m-1), ``phase`` (:class:`Phase`),
     ``concentration_gradient`` (``sum_j V_j grad W_ij``, m-1, for particle shifting),
     ``particle_id`` (index in the initial layout; stable across reordering).
@@ -19,7 +21,7 @@ class FluidParticles:
 
     VECTORS = ("position", "velocity", "transport_velocity", "acceleration")
     SCALARS = ("density", "rest_density", "density_rate", "smoothing_length", "mass")
-    DERIVED = ("pressure", "sound_speed")
+    DERIVED = ("pressure", "sound_speed", "specific_volume", "tensile_stress")
     DERIVED_VECTORS = ("concentration_gradient",)
 
     def __init__(self, n: int, real: type) -> None:

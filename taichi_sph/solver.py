@@ -51,7 +51,7 @@ from .momentum import (
 )
 from .neighbour_grid import NeighbourGrid
 from .particles import BoundaryParticles, FluidParticles, WallParticles
-from .smoothing_kernels import boundary_w0, wendland_c2, wendland_c2_derivative
+from .smoothing_kernels import boundary_w0, wendland_c2, wendland_c2_derivative, wendland_c2_pair
 from .time_integration import (
     courant_time_step,
     force_time_step,
@@ -60,6 +60,16 @@ from .time_integration import (
     settling_damping,
 )
 from .wall_boundary import FORCE_FORMS, boundary_force, dummy_pressure_weights
+
+ROWS_PER_SUPPORT = 1
+COLUMNS_PER_SUPPORT = 2
+"""Neighbour cells are a third of the support ``2 h0`` tall and a sixth wide: a
+query then visits about 38 candidates for 28 neighbours (``h = 1.5 dp``)."""
+SORT_SKIN = float(__import__("os").environ.get("SKIN", "0.25"))
+"""The particles are re-sorted into their cells once one may have moved this many
+particle spacings since the last sort; until then every search widens by that drift."""
+SEARCH_MARGIN = 1.0e-4
+"""Relative widening of the neighbour search radius, against round-off in cell indices."""
 
 
 class SimulationError(RuntimeError):
@@ -143,6 +153,7 @@ class Solver:
         self.courant_factor = scheme.courant_factor
         self.force_factor = scheme.force_time_step_factor or 0.0
         self.max_density_deviation = scheme.max_density_deviation
+        self.sort_skin = SORT_SKIN * dp
         self.dummy_walls = scheme.wall_model == "dummy"
         self.density_diffusion = scheme.density_diffusion
         self.shifting = scheme.particle_shifting
@@ -164,9 +175,12 @@ class Solver:
         low = walls_and_dummies.min(axis=0) - cell
         high = walls_and_dummies.max(axis=0) + cell
         origin, extent = tuple(low), tuple(high - low)
-        self.grid = NeighbourGrid(origin, extent, cell, n)
-        self.boundary_grid = NeighbourGrid(origin, extent, cell, len(self.state.boundary_position))
-        self.wall_grid = NeighbourGrid(origin, extent, cell, self.wall.n)
+        width, height = 2.0 * h0 / COLUMNS_PER_SUPPORT, 2.0 * h0 / ROWS_PER_SUPPORT
+        self.grid = NeighbourGrid(origin, extent, width, height, n)
+        self.boundary_grid = NeighbourGrid(
+            origin, extent, width, height, len(self.state.boundary_position)
+        )
+        self.wall_grid = NeighbourGrid(origin, extent, width, height, self.wall.n)
 
         self._time_step_field = ti.field(real, ())
         self._nonfinite = ti.field(ti.i32, ())
@@ -174,6 +188,8 @@ class Solver:
         self._worst_density = ti.field(real, ())
         self._worst_particle = ti.field(ti.i32, ())
         self._largest_h = ti.field(real, ())
+        self._support_h = ti.field(real, ())
+        self._moved = ti.field(real, ())
 
         self.time = 0.0
         """Simulated time since gate removal, s (settling steps are not timed)."""
@@ -199,6 +215,7 @@ class Solver:
         )
         self._load_boundary(initial.boundary_position)
         self._load_walls(initial.wall_position)
+        self._support_h[None] = max(h0, float(initial.smoothing_length.max()))
         self._sort_fluid()
         self._update_pressure()
         self._density_rate_and_xsph()
@@ -221,6 +238,12 @@ class Solver:
         self.grid.sort(self.fluid.position, self.n_fluid)
         self.fluid.reorder(self.grid.order)
 
+    @ti.func
+    def _search_radius(self):
+        # Every pair support 2 h_ij (h_ij <= the largest h), plus the farthest any
+        # particle moved since the sort, plus a round-off margin (m).
+        return 2.0 * (1.0 + SEARCH_MARGIN) * self._support_h[None] + self.grid.drift[None]
+
     # ---------------------------------------------------------------- physics
     @ti.func
     def _pair_h(self, h_i, h_j):
@@ -233,20 +256,15 @@ class Solver:
 
     @ti.kernel
     def _update_pressure(self):
-        # Tait EOS per phase, one common B (SCHEME.md "Equation of state").
+        # Tait EOS per phase, one common B (SCHEME.md "Equation of state"), and the
+        # per-particle factors of the pair terms.
         for i in range(self.n_fluid):
-            self.fluid.pressure[i] = pressure(
-                self.fluid.density[i],
-                self.fluid.rest_density[i],
-                self.reference_pressure,
-                self.gamma,
-            )
-            self.fluid.sound_speed[i] = sound_speed(
-                self.fluid.density[i],
-                self.fluid.rest_density[i],
-                self.reference_pressure,
-                self.gamma,
-            )
+            rho, rest = self.fluid.density[i], self.fluid.rest_density[i]
+            p = pressure(rho, rest, self.reference_pressure, self.gamma)
+            self.fluid.pressure[i] = p
+            self.fluid.sound_speed[i] = sound_speed(rho, rest, self.reference_pressure, self.gamma)
+            self.fluid.specific_volume[i] = 1.0 / rho
+            self.fluid.tensile_stress[i] = tensile_coefficient(p, rho, self.tensile_coefficient)
 
     @ti.kernel
     def _wall_pressure(self):
@@ -254,14 +272,16 @@ class Solver:
         for w in range(self.wall.n):
             x_w = self.wall.position[w]
             numerator, denominator = 0.0, 0.0
-            cell = self.grid.cell_coordinates(x_w)
-            for dz in ti.static(range(-1, 2)):
-                first, end = self.grid.row_range(cell, dz)
+            radius = self._search_radius()
+            first_row, last_row = self.grid.rows_within(x_w, radius)
+            for row in range(first_row, last_row + 1):
+                first, end = self.grid.slots_within(x_w, radius, row)
                 for f in range(first, end):
                     r_wf = x_w - self.fluid.position[f]
-                    r = r_wf.norm()
                     h = self._pair_h(self.initial_smoothing_length, self.fluid.smoothing_length[f])
-                    if r < 2.0 * h:
+                    r2 = r_wf.dot(r_wf)
+                    if r2 < 4.0 * h * h:
+                        r = ti.sqrt(r2)
                         num, den = dummy_pressure_weights(
                             self.fluid.pressure[f],
                             self.fluid.density[f],
@@ -280,54 +300,50 @@ class Solver:
     def _forces(self):
         # Momentum equation: pressure, artificial viscosity, tensile term, walls, gravity.
         for i in range(self.n_fluid):
-            x_i, v_i, rho_i, p_i = (
-                self.fluid.position[i],
-                self.fluid.velocity[i],
-                self.fluid.density[i],
-                self.fluid.pressure[i],
-            )
+            x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
+            p_i = self.fluid.pressure[i] + self.background_pressure
+            volume_i, tensile_i = self.fluid.specific_volume[i], self.fluid.tensile_stress[i]
             h_i, c_i = self.fluid.smoothing_length[i], self.fluid.sound_speed[i]
-            tensile_i = tensile_coefficient(p_i, rho_i, self.tensile_coefficient)
             acc = ti.Vector([0.0, -self.gravity])
-            cell = self.grid.cell_coordinates(x_i)
-            for dz in ti.static(range(-1, 2)):
-                first, end = self.grid.row_range(cell, dz)
+            radius = self._search_radius()
+            first_row, last_row = self.grid.rows_within(x_i, radius)
+            for row in range(first_row, last_row + 1):
+                first, end = self.grid.slots_within(x_i, radius, row)
                 for j in range(first, end):
                     r_ij = x_i - self.fluid.position[j]
-                    r = r_ij.norm()
                     h_ij = self._pair_h(h_i, self.fluid.smoothing_length[j])
-                    if j != i and r < 2.0 * h_ij:
-                        grad_w = wendland_c2_derivative(r, h_ij) / r * r_ij
-                        rho_j, p_j = self.fluid.density[j], self.fluid.pressure[j]
+                    r2 = r_ij.dot(r_ij)
+                    if j != i and r2 < 4.0 * h_ij * h_ij:
+                        r, inv_h = ti.sqrt(r2), 1.0 / h_ij
+                        w, f = wendland_c2_pair(r, inv_h)
                         v_ij = v_i - self.fluid.velocity[j]
                         term = pressure_term(
-                            p_i + self.background_pressure,
-                            rho_i,
-                            p_j + self.background_pressure,
-                            rho_j,
+                            p_i,
+                            volume_i,
+                            self.fluid.pressure[j] + self.background_pressure,
+                            self.fluid.specific_volume[j],
                             self.pressure_gradient,
                         )
                         v_sig = signal_velocity(
                             c_i, self.fluid.sound_speed[j], v_ij, r_ij, r, self.relative_signal
                         )
                         term += artificial_viscosity(
-                            self.alpha, v_sig, v_ij, r_ij, r, 0.5 * (rho_i + rho_j)
+                            self.alpha, v_sig, v_ij, r_ij, r, 0.5 * (rho_i + self.fluid.density[j])
                         )
                         if ti.static(self.use_tensile):
-                            tensile_j = tensile_coefficient(p_j, rho_j, self.tensile_coefficient)
+                            tensile_j = self.fluid.tensile_stress[j]
                             if tensile_i + tensile_j > 0.0:
-                                w_ratio = wendland_c2(r, h_ij) / wendland_c2(
-                                    self.particle_spacing, h_ij
-                                )
+                                w_dp, _ = wendland_c2_pair(self.particle_spacing, inv_h)
                                 term += tensile_term(
-                                    tensile_i, tensile_j, w_ratio, self.tensile_exponent
+                                    tensile_i, tensile_j, w / w_dp, self.tensile_exponent
                                 )
-                        acc -= self.fluid.mass[j] * term * grad_w
-                first_b, end_b = self.boundary_grid.row_range(cell, dz)
+                        acc -= (self.fluid.mass[j] * term * f) * r_ij
+                first_b, end_b = self.boundary_grid.slots_within(x_i, radius, row)
                 for b in range(first_b, end_b):
                     r_ib = x_i - self.boundary.position[b]
-                    r = r_ib.norm()
-                    if r < 2.0 * h_i:
+                    r2 = r_ib.dot(r_ib)
+                    if r2 < 4.0 * h_i * h_i:
+                        r = ti.sqrt(r2)
                         acc += boundary_force(
                             r_ib,
                             r,
@@ -344,12 +360,12 @@ class Solver:
                             visc = artificial_viscosity(self.alpha, c_i, v_i, r_ib, r, rho_i)
                             acc -= self.boundary_mass * visc * grad_w
                 if ti.static(self.dummy_walls):
-                    acc += self._dummy_wall_force(i, cell, dz)
+                    acc += self._dummy_wall_force(i, radius, row)
             self.fluid.acceleration[i] = acc
 
     @ti.func
-    def _dummy_wall_force(self, i, cell, dz):
-        # Pressure (and, if set, viscous) force of the dummy walls in row dz on i.
+    def _dummy_wall_force(self, i, radius, row):
+        # Pressure (and, if set, viscous) force of the dummy walls of one grid row on i.
         x_i, v_i, rho_i, p_i = (
             self.fluid.position[i],
             self.fluid.velocity[i],
@@ -359,12 +375,13 @@ class Solver:
         rest_i, h_i = self.fluid.rest_density[i], self.fluid.smoothing_length[i]
         mass_w = rest_i * self.particle_spacing * self.particle_spacing
         acc = ti.Vector([0.0, 0.0])
-        first, end = self.wall_grid.row_range(cell, dz)
+        h = self._pair_h(h_i, self.initial_smoothing_length)
+        first, end = self.wall_grid.slots_within(x_i, radius, row)
         for w in range(first, end):
             r_iw = x_i - self.wall.position[w]
-            r = r_iw.norm()
-            h = self._pair_h(h_i, self.initial_smoothing_length)
-            if r < 2.0 * h:
+            r2 = r_iw.dot(r_iw)
+            if r2 < 4.0 * h * h:
+                r = ti.sqrt(r2)
                 grad_w = wendland_c2_derivative(r, h) / r * r_iw
                 p_w = self.wall.pressure[w]
                 rho_w = density_from_pressure(p_w, rest_i, self.reference_pressure, self.gamma)
@@ -372,7 +389,10 @@ class Solver:
                 # a wall pushes but never pulls (choice): under a lid the pressure
                 # fluctuates about zero and a negative pair term would draw i in
                 term = ti.max(
-                    pressure_term(p_i + p_b, rho_i, p_w + p_b, rho_w, self.pressure_gradient), 0.0
+                    pressure_term(
+                        p_i + p_b, 1.0 / rho_i, p_w + p_b, 1.0 / rho_w, self.pressure_gradient
+                    ),
+                    0.0,
                 )
                 if ti.static(self.use_boundary_viscosity):
                     c_i = self.fluid.sound_speed[i]
@@ -381,7 +401,7 @@ class Solver:
         return acc
 
     @ti.func
-    def _dummy_wall_density_rate(self, i, cell, dz):
+    def _dummy_wall_density_rate(self, i, radius, row):
         # Continuity with the walls at rest, sum_w m_w v_i . grad W_iw, and the walls'
         # share of the concentration gradient, sum_w V_w grad W_iw.
         x_i, v_i = self.fluid.position[i], self.fluid.velocity[i]
@@ -389,12 +409,13 @@ class Solver:
         mass_w = self.fluid.rest_density[i] * self.particle_spacing * self.particle_spacing
         rate = 0.0
         grad_c = ti.Vector([0.0, 0.0])
-        first, end = self.wall_grid.row_range(cell, dz)
+        h = self._pair_h(h_i, self.initial_smoothing_length)
+        first, end = self.wall_grid.slots_within(x_i, radius, row)
         for w in range(first, end):
             r_iw = x_i - self.wall.position[w]
-            r = r_iw.norm()
-            h = self._pair_h(h_i, self.initial_smoothing_length)
-            if r < 2.0 * h:
+            r2 = r_iw.dot(r_iw)
+            if r2 < 4.0 * h * h:
+                r = ti.sqrt(r2)
                 grad_w = wendland_c2_derivative(r, h) / r * r_iw
                 rate += density_rate(mass_w, v_i, grad_w)
                 if ti.static(self.shifting > 0.0):
@@ -425,15 +446,18 @@ class Solver:
             grad_c = ti.Vector([0.0, 0.0])
             phase_i, rest_i = self.fluid.phase[i], self.fluid.rest_density[i]
             c0_i = ti.sqrt(self.gamma * self.reference_pressure / rest_i)
-            cell = self.grid.cell_coordinates(x_i)
-            for dz in ti.static(range(-1, 2)):
-                first, end = self.grid.row_range(cell, dz)
+            radius = self._search_radius()
+            first_row, last_row = self.grid.rows_within(x_i, radius)
+            for row in range(first_row, last_row + 1):
+                first, end = self.grid.slots_within(x_i, radius, row)
                 for j in range(first, end):
                     r_ij = x_i - self.fluid.position[j]
-                    r = r_ij.norm()
                     h_ij = self._pair_h(h_i, self.fluid.smoothing_length[j])
-                    if j != i and r < 2.0 * h_ij:
-                        grad_w = wendland_c2_derivative(r, h_ij) / r * r_ij
+                    r2 = r_ij.dot(r_ij)
+                    if j != i and r2 < 4.0 * h_ij * h_ij:
+                        r = ti.sqrt(r2)
+                        w, f = wendland_c2_pair(r, 1.0 / h_ij)
+                        grad_w = f * r_ij
                         v_j = self.fluid.velocity[j]
                         rate += density_rate(self.fluid.mass[j], v_i - v_j, grad_w)
                         if ti.static(self.shifting > 0.0):
@@ -444,7 +468,7 @@ class Solver:
                             self.fluid.density[j],
                             v_i,
                             v_j,
-                            wendland_c2(r, h_ij),
+                            w,
                         )
                         if ti.static(self.density_diffusion > 0.0):  # noqa: SIM102 (compile-time)
                             if self.fluid.phase[j] == phase_i:
@@ -461,7 +485,7 @@ class Solver:
                                     grad_w,
                                 )
                 if ti.static(self.dummy_walls):
-                    wall_rate, wall_grad_c = self._dummy_wall_density_rate(i, cell, dz)
+                    wall_rate, wall_grad_c = self._dummy_wall_density_rate(i, radius, row)
                     rate += wall_rate
                     grad_c += wall_grad_c
             self.fluid.density_rate[i] = rate
@@ -480,13 +504,16 @@ class Solver:
                 self.fluid.phase[i],
             )
             numerator, denominator = 0.0, 0.0
-            cell = self.grid.cell_coordinates(x_i)
-            for dz in ti.static(range(-1, 2)):
-                first, end = self.grid.row_range(cell, dz)
+            radius = self._search_radius()
+            first_row, last_row = self.grid.rows_within(x_i, radius)
+            for row in range(first_row, last_row + 1):
+                first, end = self.grid.slots_within(x_i, radius, row)
                 for j in range(first, end):
-                    r = (x_i - self.fluid.position[j]).norm()
+                    r_ij = x_i - self.fluid.position[j]
                     h_ij = self._pair_h(h_i, self.fluid.smoothing_length[j])
-                    if self.fluid.phase[j] == phase_i and r < 2.0 * h_ij:
+                    r2 = r_ij.dot(r_ij)
+                    if self.fluid.phase[j] == phase_i and r2 < 4.0 * h_ij * h_ij:
+                        r = ti.sqrt(r2)
                         num, den = shepard_weights(
                             self.fluid.mass[j], self.fluid.density[j], wendland_c2(r, h_ij)
                         )
@@ -523,30 +550,40 @@ class Solver:
 
     @ti.kernel
     def _half_drift(self, dt: float):
+        # x^{n+1/2}, rho^{n+1/2}, h^{n+1/2}; the largest h sets the neighbour search.
+        self._moved[None] = 0.0
+        self._support_h[None] = self.initial_smoothing_length
         for i in range(self.n_fluid):
             rho, rate = self.fluid.density[i], self.fluid.density_rate[i]
-            self.fluid.smoothing_length[i] = half_step_smoothing_length(
-                self.fluid.smoothing_length[i], dt, rate, rho
-            )
+            h = half_step_smoothing_length(self.fluid.smoothing_length[i], dt, rate, rho)
+            self.fluid.smoothing_length[i] = h
+            ti.atomic_max(self._support_h[None], h)
             self.fluid.density[i] = rho + 0.5 * dt * rate
-            self.fluid.position[i] += 0.5 * dt * self.fluid.transport_velocity[i]
+            shift = 0.5 * dt * self.fluid.transport_velocity[i]
+            self.fluid.position[i] += shift
+            ti.atomic_max(self._moved[None], shift.norm())
+        self.grid.drift[None] += self._moved[None]
 
     @ti.kernel
     def _kick_and_drift(self, dt: float, damping: float):
         # v^{n+1} = v^n + dt F^{n+1/2} (damped while settling); x += dt/2 v^{n+1}.
+        self._moved[None] = 0.0
         for i in range(self.n_fluid):
             v = (self.fluid.velocity[i] + dt * self.fluid.acceleration[i]) * (1.0 - damping)
             self.fluid.velocity[i] = v
             self.fluid.position[i] += 0.5 * dt * v
+            ti.atomic_max(self._moved[None], 0.5 * dt * v.norm())
+        self.grid.drift[None] += self._moved[None]
 
     @ti.kernel
     def _finish(self, dt: float):
         # XSPH shift, rho^{n+1} = rho^{n+1/2} + dt/2 D^{n+1}, h^{n+1}; store v^ = v + eps xi.
+        self._moved[None] = 0.0
         for i in range(self.n_fluid):
             xsph = self.xsph_eps * self.fluid.transport_velocity[i]
-            self.fluid.position[i] += 0.5 * dt * xsph
+            shift = 0.5 * dt * xsph
             if ti.static(self.shifting > 0.0):
-                self.fluid.position[i] += particle_shift(
+                shift += particle_shift(
                     self.shifting,
                     self.fluid.smoothing_length[i],
                     self.fluid.velocity[i].norm(),
@@ -554,12 +591,17 @@ class Solver:
                     self.fluid.concentration_gradient[i],
                     MAX_SHIFT * self.particle_spacing,
                 )
+            self.fluid.position[i] += shift
+            ti.atomic_max(self._moved[None], shift.norm())
             rho_new = self.fluid.density[i] + 0.5 * dt * self.fluid.density_rate[i]
             self.fluid.density[i] = rho_new
-            self.fluid.smoothing_length[i] = full_step_smoothing_length(
+            h_new = full_step_smoothing_length(
                 self.fluid.smoothing_length[i], dt, self.fluid.density_rate[i], rho_new
             )
+            self.fluid.smoothing_length[i] = h_new
+            ti.atomic_max(self._support_h[None], h_new)
             self.fluid.transport_velocity[i] = self.fluid.velocity[i] + xsph
+        self.grid.drift[None] += self._moved[None]
 
     @ti.kernel
     def _set_transport_velocity(self):
@@ -603,13 +645,13 @@ class Solver:
         if interval and self.step_count > 0 and self.step_count % interval == 0:
             self._shepard_reinitialise()
         self._half_drift(dt)
-        self._sort_fluid()
+        if self.grid.drift[None] > self.sort_skin:
+            self._sort_fluid()
         self._update_pressure()
         if self.dummy_walls:
             self._wall_pressure()
         self._forces()
         self._kick_and_drift(dt, damping)
-        self._sort_fluid()
         self._density_rate_and_xsph()
         self._finish(dt)
         self.step_count += 1
@@ -776,6 +818,7 @@ class Solver:
         (so a restored solver continues bit for bit), as numpy arrays."""
         state = {name: field.to_numpy() for name, field in self.fluid.carried_fields().items()}
         state["cell_start"] = self.grid.cell_start.to_numpy()
+        state["search"] = np.array([self._support_h[None], self.grid.drift[None]], dtype=np.float64)
         state["boundary_position"] = self.boundary.position.to_numpy()[: self.boundary.n]
         state["time"] = np.array(self.time, dtype=np.float64)
         state["counters"] = np.array(
@@ -788,6 +831,7 @@ class Solver:
         for name, field in self.fluid.carried_fields().items():
             field.from_numpy(state[name])
         self.grid.cell_start.from_numpy(state["cell_start"])
+        self._support_h[None], self.grid.drift[None] = (float(v) for v in state["search"])
         self._load_boundary(state["boundary_position"].astype(float))
         self.time = float(state["time"])
         self.step_count, self.settled_steps, gate = (int(v) for v in state["counters"])

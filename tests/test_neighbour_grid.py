@@ -1,5 +1,6 @@
 """The cell grid finds exactly the brute-force neighbours, before and after reordering,
-and on any cloud of particles (hypothesis)."""
+for cells smaller than the search radius, after the particles drift, and on any
+cloud of particles (hypothesis)."""
 
 import numpy as np
 import pytest
@@ -21,7 +22,16 @@ def brute_force(points: np.ndarray) -> list[set[int]]:
     ]
 
 
-def test_grid_equals_brute_force_on_random_particles():
+@pytest.mark.parametrize(
+    "cell",
+    [
+        (RADIUS, RADIUS),
+        (RADIUS / 2, RADIUS),
+        (RADIUS / 6, RADIUS / 3),
+        (0.7 * RADIUS, 0.4 * RADIUS),
+    ],
+)
+def test_grid_equals_brute_force_on_random_particles(cell):
     runtime.init(RuntimeConfig(precision="f64"))
     rng = np.random.default_rng(7)
     n = 600
@@ -31,7 +41,7 @@ def test_grid_equals_brute_force_on_random_particles():
     ids = ti.field(ti.i32, n)
     position.from_numpy(points)
     ids.from_numpy(np.arange(n, dtype=np.int32))
-    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), RADIUS, n)
+    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), *cell, n)
     max_neighbours = 128
     found = ti.field(ti.i32, (n, max_neighbours))
     count = ti.field(ti.i32, n)
@@ -40,9 +50,9 @@ def test_grid_equals_brute_force_on_random_particles():
     def gather(indirect: ti.i32):
         for i in range(n):
             count[i] = 0
-            cell = grid.cell_coordinates(position[i])
-            for dz in ti.static(range(-1, 2)):
-                first, end = grid.row_range(cell, dz)
+            first_row, last_row = grid.rows_within(position[i], RADIUS)
+            for row in range(first_row, last_row + 1):
+                first, end = grid.slots_within(position[i], RADIUS, row)
                 for k in range(first, end):
                     j = k
                     if indirect:
@@ -83,7 +93,7 @@ def test_grid_equals_brute_force_on_random_particles():
     got = {int(ordered_ids[i]): set(neighbours[int(ordered_ids[i]), : counts[i]]) for i in range(n)}
     assert [got[i] for i in range(n)] == expected
     # after reordering, every cell's particles are contiguous and in cell order
-    cells = np.floor((position.to_numpy() - (-0.06, -0.03)) / RADIUS)
+    cells = np.floor((position.to_numpy() - (-0.06, -0.03)) / cell)
     flat = cells[:, 1] * grid.nx + cells[:, 0]
     assert np.all(np.diff(flat) >= 0)
 
@@ -98,7 +108,7 @@ def cloud_grid():
     position = ti.Vector.field(2, ti.f64, CAPACITY)
     found = ti.field(ti.i32, (CAPACITY, CAPACITY))
     count = ti.field(ti.i32, CAPACITY)
-    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), RADIUS, CAPACITY)
+    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), RADIUS / 2, RADIUS / 3, CAPACITY)
 
     @ti.kernel
     def gather(n: ti.i32):
@@ -106,9 +116,9 @@ def cloud_grid():
         for k in range(n):
             i = grid.order[k]
             count[i] = 0
-            cell = grid.cell_coordinates(position[i])
-            for dz in ti.static(range(-1, 2)):
-                first, end = grid.row_range(cell, dz)
+            first_row, last_row = grid.rows_within(position[i], RADIUS)
+            for row in range(first_row, last_row + 1):
+                first, end = grid.slots_within(position[i], RADIUS, row)
                 for slot in range(first, end):
                     j = grid.order[slot]
                     if j != i and (position[i] - position[j]).norm() < RADIUS:
@@ -151,3 +161,41 @@ def test_grid_equals_brute_force_on_any_particle_cloud(cloud_grid, points):
         sure = set(np.flatnonzero(others & (distance[i] < RADIUS - 1e-12)).tolist())
         maybe = set(np.flatnonzero(others & (np.abs(distance[i] - RADIUS) <= 1e-12)).tolist())
         assert sure <= got <= sure | maybe, i
+
+
+def test_a_search_widened_by_the_drift_finds_the_neighbours_of_moved_particles():
+    # Sorted, then every particle moved by up to DRIFT: a search of RADIUS + DRIFT from
+    # the new positions finds every pair now closer than RADIUS (and the plain search
+    # misses some, so the test can fail).
+    runtime.init(RuntimeConfig(precision="f64"))
+    rng = np.random.default_rng(11)
+    n, drift = 500, 0.4 * RADIUS
+    before = rng.uniform([-0.05, -0.02], [0.35, 0.13], size=(n, 2))
+    angle = rng.uniform(0, 2 * np.pi, n)
+    after = before + drift * rng.uniform(0, 1, n)[:, None] * np.c_[np.cos(angle), np.sin(angle)]
+    position = ti.Vector.field(2, ti.f64, n)
+    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), RADIUS / 2, RADIUS / 3, n)
+    count = ti.field(ti.i32, n)
+
+    @ti.kernel
+    def count_neighbours(widening: ti.f64):
+        for i in range(n):
+            count[i] = 0
+            radius = RADIUS + widening
+            first_row, last_row = grid.rows_within(position[i], radius)
+            for row in range(first_row, last_row + 1):
+                first, end = grid.slots_within(position[i], radius, row)
+                for j in range(first, end):
+                    if j != i and (position[i] - position[j]).norm() < RADIUS:
+                        count[i] += 1
+
+    position.from_numpy(before)
+    grid.sort(position, n)
+    order = grid.order.to_numpy()
+    position.from_numpy(after[order])
+    distance = np.linalg.norm(after[:, None] - after[None, :], axis=-1)
+    expected = ((distance < RADIUS).sum(axis=1) - 1)[order]
+    count_neighbours(drift)
+    assert np.array_equal(count.to_numpy(), expected)
+    count_neighbours(0.0)
+    assert (count.to_numpy() < expected).any()

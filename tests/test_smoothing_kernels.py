@@ -14,6 +14,7 @@ from taichi_sph.smoothing_kernels import (
     wendland_c2_derivative,
     wendland_c2_derivative_np,
     wendland_c2_np,
+    wendland_c2_pair,
 )
 
 H = 0.015
@@ -66,7 +67,7 @@ def test_boundary_quintic_normalisation():
 def test_taichi_functions_equal_numpy_twins():
     runtime.init(RuntimeConfig(precision="f64"))
     r = np.linspace(0.0, 2.2 * H, 64)
-    out = ti.field(ti.f64, (3, len(r)))
+    out = ti.field(ti.f64, (5, len(r)))
     r_field = ti.field(ti.f64, len(r))
     r_field.from_numpy(r)
 
@@ -76,9 +77,17 @@ def test_taichi_functions_equal_numpy_twins():
             out[0, k] = wendland_c2(r_field[k], H)
             out[1, k] = wendland_c2_derivative(r_field[k], H)
             out[2, k] = boundary_quintic(r_field[k] / H, 3.0 / 64.0)
+            out[3, k], out[4, k] = wendland_c2_pair(r_field[k], 1.0 / H)
 
     evaluate()
     values = out.to_numpy()
     np.testing.assert_allclose(values[0], wendland_c2_np(r, H), rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(values[1], wendland_c2_derivative_np(r, H), rtol=1e-12, atol=1e-6)
     np.testing.assert_allclose(values[2], boundary_quintic_np(r / H, 3 / 64), rtol=1e-12)
+    # the fused pair form: W itself and (dW/dr)/r, the factor of r_ij in grad W
+    np.testing.assert_allclose(values[3], values[0], rtol=1e-12, atol=1e-9)
+    inside = r > 0
+    np.testing.assert_allclose(
+        values[4][inside], (values[1] / np.where(inside, r, 1))[inside], rtol=1e-12
+    )
+    assert values[4][0] == pytest.approx(-5 * 7 / (4 * np.pi) / H**4)
