@@ -73,23 +73,15 @@ def xsph_correction(mass_j, rho_i, rho_j, v_i, v_j, w):
 
 
 @ti.func
-def density_diffusion(delta, h, c0, rho_i, rho_j, hydrostatic_jump, volume_j, r_ij, r, grad_w):
+def density_diffusion(delta, h, c0, rho_i, rho_j, hydrostatic_jump, volume_j, f):
     """delta-SPH diffusion ``2 delta h c0 (rho_j - rho_i - drho^H_ji) (r_ji . grad_i W_ij)
     V_j / |r_ij|^2`` (Molteni & Colagrossi 2009) with the hydrostatic part of the
     difference removed (Fourtakas et al. 2019): ``drho^H_ji`` is the Tait density
     jump of ``i``'s phase over ``z_i - z_j`` under hydrostatic pressure, from the
     caller (its linearisation ``rho0 g dz / c0^2`` is 3 % off at the bed when
-    c0 = 10 v_max), kg m-3 s-1."""
-    return (
-        -2.0
-        * delta
-        * h
-        * c0
-        * (rho_j - rho_i - hydrostatic_jump)
-        * r_ij.dot(grad_w)
-        / (r * r)
-        * volume_j
-    )
+    c0 = 10 v_max). With ``grad_i W_ij = F r_ij`` the geometric factor
+    ``r_ji . grad_i W_ij / |r_ij|^2`` is ``-F`` (``f``, m-4); kg m-3 s-1."""
+    return -2.0 * delta * h * c0 * (rho_j - rho_i - hydrostatic_jump) * f * volume_j
 
 
 MAX_SHIFT = 0.1

@@ -1,20 +1,21 @@
-"""Uniform cell grid with a stable counting sort (SCHEME.md: no O(N^2) search).
+"""Neighbour search (SCHEME.md: no O(N^2) search): a cell grid and neighbour lists.
 
-Cells are ``cell_width`` wide and ``row_height`` tall, numbered row by row, so
-the cells of one row between two columns are one contiguous slot range. After
-:meth:`NeighbourGrid.sort`, ``order[k]`` is the previous index of the particle
-that belongs in slot ``k``; once the owner has reordered its arrays with it,
-the particles of cell ``c`` are the contiguous slots
-``cell_start[c] .. cell_start[c + 1] - 1``.
+:class:`NeighbourGrid` sorts particles into cells ``cell_width`` wide and
+``row_height`` tall, numbered row by row, so the cells of one row between two
+columns are one contiguous slot range. After :meth:`NeighbourGrid.sort`,
+``order[k]`` is the previous index of the particle that belongs in slot ``k``;
+once the owner has reordered its arrays with it, the particles of cell ``c`` are
+the contiguous slots ``cell_start[c] .. cell_start[c + 1] - 1``. A query for the
+particles within ``radius`` of a point visits only the rows that the band of
+height ``2 radius`` touches and, in each row, only the columns within the
+circle's half-chord at that row's nearest edge. Particles outside the grid sit
+in its edge cells, and the edge rows and columns reach to infinity, so a query
+anywhere finds every particle within ``radius``.
 
-A query for the particles within ``radius`` of a point visits only the rows
-that band of height ``2 radius`` touches and, in each row, only the columns
-within the half-chord of the circle at that row's nearest edge: with cells
-smaller than the radius, the candidates approach the circle's area instead of
-the 3 x 3 block of radius-sized cells (about 38 instead of 107 candidates per
-particle at ``h = 1.5 dp``, cells ``dp`` tall and ``dp/2`` wide). Particles
-outside the grid sit in its edge cells, and the edge rows and columns reach to
-infinity, so a query anywhere finds every particle within ``radius``.
+:class:`NeighbourList` keeps, per particle, the particles a grid query found
+within a radius a little wider than the pair supports: the pair passes then
+loop over a short list instead of walking the grid, which on the CPU is where
+their time went (mispredicted branches on candidates outside the support).
 
 The placement loop is serial, so the order within a cell (and every
 neighbour sum) is the same on every run, whatever the thread count.
@@ -103,3 +104,64 @@ class NeighbourGrid:
             slot = self.cell_start[cell] + self.cell_fill[cell]
             self.cell_fill[cell] += 1
             self.order[slot] = i
+
+
+@ti.data_oriented
+class NeighbourList:
+    """Per-particle lists of the particles within a radius, built from a sorted grid.
+
+    Particle ``i``'s list is ``neighbours[i, 0 .. count[i] - 1]`` in ascending slot
+    order. Built with a radius wider than the pair supports (a skin), one list serves
+    until some particle may have moved half the skin: the owner rebuilds it then.
+    The positions a list was built from are kept (``position``), so that a restarted
+    run rebuilds the very same lists: compiled with fast math, a sum over a list may
+    be regrouped by the compiler, and a list with one more (out-of-reach) entry can
+    then round differently.
+    """
+
+    def __init__(self, n: int, capacity: int) -> None:
+        self.n, self.capacity = n, capacity
+        self.neighbours = ti.field(ti.i32, (max(n, 1), capacity))
+        self.count = ti.field(ti.i32, max(n, 1))
+        self.position = ti.Vector.field(2, float, max(n, 1))
+        """Positions at the last build, m."""
+        self.most = ti.field(ti.i32, ())
+        """The longest list at the last build (may exceed ``capacity``: then the
+        lists were cut short and must not be used)."""
+        self.fullest = ti.field(ti.i32, ())
+        """The first particle with the longest list."""
+
+    def build(self, grid: NeighbourGrid, position, radius: float) -> None:
+        """List, for every particle, the others within ``radius`` (m) of it now."""
+        self._copy(position)
+        self.rebuild(grid, radius)
+
+    @ti.kernel
+    def _copy(self, position: ti.template()):
+        for i in range(self.n):
+            self.position[i] = position[i]
+
+    @ti.kernel
+    def rebuild(self, grid: ti.template(), radius: float):
+        """The lists of :meth:`build` again, from the positions it was given (the grid
+        search widened by the grid's drift)."""
+        self.most[None] = 0
+        self.fullest[None] = self.n
+        for i in range(self.n):
+            x_i = self.position[i]
+            found = 0
+            reach = radius + grid.drift[None]
+            first_row, last_row = grid.rows_within(x_i, reach)
+            for row in range(first_row, last_row + 1):
+                first, end = grid.slots_within(x_i, reach, row)
+                for j in range(first, end):
+                    r_ij = x_i - self.position[j]
+                    if j != i and r_ij.dot(r_ij) < radius * radius:
+                        if found < self.capacity:
+                            self.neighbours[i, found] = j
+                        found += 1
+            self.count[i] = found
+            ti.atomic_max(self.most[None], found)
+        for i in range(self.n):
+            if self.count[i] == self.most[None]:
+                ti.atomic_min(self.fullest[None], i)

@@ -41,15 +41,14 @@ def wendland_c2_derivative(r, h):
 @ti.func
 def wendland_c2_pair(r, inv_h):
     """``W`` (m-2) and ``F = (dW/dr)/r`` (m-4) of the 2D Wendland C2 kernel at once,
-    from ``1/h`` (m-1): ``grad_i W_ij = F r_ij``, with no division by ``r``."""
+    from ``1/h`` (m-1): ``grad_i W_ij = F r_ij``, with no division by ``r``; both
+    are exactly zero beyond the support (no branch)."""
     q = r * inv_h
-    w, f = 0.0, 0.0
-    if q < 2.0:
-        a = 1.0 - 0.5 * q
-        a3 = a * a * a
-        inv_h2 = inv_h * inv_h
-        w = WENDLAND_C2_2D * inv_h2 * a3 * a * (2.0 * q + 1.0)
-        f = -5.0 * WENDLAND_C2_2D * inv_h2 * inv_h2 * a3
+    a = ti.max(1.0 - 0.5 * q, 0.0)
+    a3 = a * a * a
+    inv_h2 = inv_h * inv_h
+    w = WENDLAND_C2_2D * inv_h2 * a3 * a * (2.0 * q + 1.0)
+    f = -5.0 * WENDLAND_C2_2D * inv_h2 * inv_h2 * a3
     return w, f
 
 

@@ -49,7 +49,7 @@ from .momentum import (
     tensile_term,
     xsph_correction,
 )
-from .neighbour_grid import NeighbourGrid
+from .neighbour_grid import NeighbourGrid, NeighbourList
 from .particles import BoundaryParticles, FluidParticles, WallParticles
 from .smoothing_kernels import boundary_w0, wendland_c2, wendland_c2_derivative, wendland_c2_pair
 from .time_integration import (
@@ -63,11 +63,16 @@ from .wall_boundary import FORCE_FORMS, boundary_force, dummy_pressure_weights
 
 ROWS_PER_SUPPORT = 1
 COLUMNS_PER_SUPPORT = 2
-"""Neighbour cells are a third of the support ``2 h0`` tall and a sixth wide: a
-query then visits about 38 candidates for 28 neighbours (``h = 1.5 dp``)."""
-SORT_SKIN = float(__import__("os").environ.get("SKIN", "0.25"))
-"""The particles are re-sorted into their cells once one may have moved this many
-particle spacings since the last sort; until then every search widens by that drift."""
+"""Neighbour cells are as tall as the support ``2 h0`` and half as wide (measured
+at 500 x 50: finer rows were slower, despite fewer candidates)."""
+LIST_SKIN = 0.1
+"""Neighbour lists reach this many particle spacings beyond the widest pair support
+on each side; they are rebuilt (and the particles re-sorted) once particles may have
+moved that far. A wider skin rebuilds less often but sums more pairs that fall
+outside their support (which add exactly zero)."""
+LIST_ROOM = 2.0
+"""Room in each neighbour list, as a multiple of the particles a uniform lattice puts
+within the list radius at the largest allowed smoothing length."""
 SEARCH_MARGIN = 1.0e-4
 """Relative widening of the neighbour search radius, against round-off in cell indices."""
 
@@ -76,7 +81,7 @@ class SimulationError(RuntimeError):
     """The run went unstable; ``reason`` says how, where and which particles.
 
     ``quantity`` names what failed (``"nonfinite"``, ``"outside"``, ``"density"``,
-    ``"smoothing_length"``, ``"time_step"``) and ``particles`` the offending
+    ``"smoothing_length"``, ``"time_step"``, ``"neighbours"``) and ``particles`` the offending
     particles by their initial index, worst first.
     """
 
@@ -153,7 +158,6 @@ class Solver:
         self.courant_factor = scheme.courant_factor
         self.force_factor = scheme.force_time_step_factor or 0.0
         self.max_density_deviation = scheme.max_density_deviation
-        self.sort_skin = SORT_SKIN * dp
         self.dummy_walls = scheme.wall_model == "dummy"
         self.density_diffusion = scheme.density_diffusion
         self.shifting = scheme.particle_shifting
@@ -181,6 +185,11 @@ class Solver:
             origin, extent, width, height, len(self.state.boundary_position)
         )
         self.wall_grid = NeighbourGrid(origin, extent, width, height, self.wall.n)
+        self.list_skin = LIST_SKIN * dp
+        self.list_radius = 0.0
+        """Radius of the neighbour lists at their last build, m."""
+        widest = 2.0 * (self.max_smoothing_length + self.list_skin) / dp
+        self.neighbours = NeighbourList(n, math.ceil(LIST_ROOM * math.pi * widest**2))
 
         self._time_step_field = ti.field(real, ())
         self._nonfinite = ti.field(ti.i32, ())
@@ -235,14 +244,44 @@ class Solver:
         self.wall_grid.sort(self.wall.position, self.wall.n)
 
     def _sort_fluid(self) -> None:
+        """Sort the particles into their cells and list every particle's neighbours."""
         self.grid.sort(self.fluid.position, self.n_fluid)
         self.fluid.reorder(self.grid.order)
+        self.list_radius = 2.0 * ((1.0 + SEARCH_MARGIN) * self._support_h[None] + self.list_skin)
+        self.neighbours.build(self.grid, self.fluid.position, self.list_radius)
+        self._check_neighbour_room()
+
+    def _check_neighbour_room(self) -> None:
+        most, room = int(self.neighbours.most[None]), self.neighbours.capacity
+        if most > room:
+            counts = np.zeros(self.n_fluid, dtype=np.int64)
+            counts[self.fluid.particle_id.to_numpy()] = self.neighbours.count.to_numpy()
+            raise self._failure(
+                f"{most} particles within {self.list_radius:.3g} m of one particle (the "
+                f"neighbour lists have room for {room}: the particles have clustered)",
+                "neighbours",
+                counts,
+                counts > room,
+            )
+
+    def _refresh_neighbours(self) -> None:
+        """Re-sort and re-list once a pair within its support might be missing from the
+        lists: when the widest support plus twice the drift since the sort outgrow the
+        list radius (two particles may each have moved by the drift)."""
+        support = 2.0 * (1.0 + SEARCH_MARGIN) * self._support_h[None]
+        if support + 2.0 * self.grid.drift[None] > self.list_radius:
+            self._sort_fluid()
 
     @ti.func
     def _search_radius(self):
         # Every pair support 2 h_ij (h_ij <= the largest h), plus the farthest any
         # particle moved since the sort, plus a round-off margin (m).
-        return 2.0 * (1.0 + SEARCH_MARGIN) * self._support_h[None] + self.grid.drift[None]
+        return self._wall_search_radius() + self.grid.drift[None]
+
+    @ti.func
+    def _wall_search_radius(self):
+        # The fixed wall particles around a fluid particle's current position (m).
+        return 2.0 * (1.0 + SEARCH_MARGIN) * self._support_h[None]
 
     # ---------------------------------------------------------------- physics
     @ti.func
@@ -305,39 +344,37 @@ class Solver:
             volume_i, tensile_i = self.fluid.specific_volume[i], self.fluid.tensile_stress[i]
             h_i, c_i = self.fluid.smoothing_length[i], self.fluid.sound_speed[i]
             acc = ti.Vector([0.0, -self.gravity])
-            radius = self._search_radius()
-            first_row, last_row = self.grid.rows_within(x_i, radius)
+            for k in range(self.neighbours.count[i]):
+                j = self.neighbours.neighbours[i, k]
+                r_ij = x_i - self.fluid.position[j]
+                inv_h = 1.0 / self._pair_h(h_i, self.fluid.smoothing_length[j])
+                r = r_ij.norm()
+                if not r * inv_h < 2.0:  # outside the support (or not finite)
+                    continue
+                w, f = wendland_c2_pair(r, inv_h)
+                v_ij = v_i - self.fluid.velocity[j]
+                term = pressure_term(
+                    p_i,
+                    volume_i,
+                    self.fluid.pressure[j] + self.background_pressure,
+                    self.fluid.specific_volume[j],
+                    self.pressure_gradient,
+                )
+                v_sig = signal_velocity(
+                    c_i, self.fluid.sound_speed[j], v_ij, r_ij, r, self.relative_signal
+                )
+                term += artificial_viscosity(
+                    self.alpha, v_sig, v_ij, r_ij, r, 0.5 * (rho_i + self.fluid.density[j])
+                )
+                if ti.static(self.use_tensile):
+                    tensile_j = self.fluid.tensile_stress[j]
+                    if tensile_i + tensile_j > 0.0:
+                        w_dp, _ = wendland_c2_pair(self.particle_spacing, inv_h)
+                        term += tensile_term(tensile_i, tensile_j, w / w_dp, self.tensile_exponent)
+                acc -= (self.fluid.mass[j] * term * f) * r_ij
+            radius = self._wall_search_radius()
+            first_row, last_row = self.boundary_grid.rows_within(x_i, radius)
             for row in range(first_row, last_row + 1):
-                first, end = self.grid.slots_within(x_i, radius, row)
-                for j in range(first, end):
-                    r_ij = x_i - self.fluid.position[j]
-                    h_ij = self._pair_h(h_i, self.fluid.smoothing_length[j])
-                    r2 = r_ij.dot(r_ij)
-                    if j != i and r2 < 4.0 * h_ij * h_ij:
-                        r, inv_h = ti.sqrt(r2), 1.0 / h_ij
-                        w, f = wendland_c2_pair(r, inv_h)
-                        v_ij = v_i - self.fluid.velocity[j]
-                        term = pressure_term(
-                            p_i,
-                            volume_i,
-                            self.fluid.pressure[j] + self.background_pressure,
-                            self.fluid.specific_volume[j],
-                            self.pressure_gradient,
-                        )
-                        v_sig = signal_velocity(
-                            c_i, self.fluid.sound_speed[j], v_ij, r_ij, r, self.relative_signal
-                        )
-                        term += artificial_viscosity(
-                            self.alpha, v_sig, v_ij, r_ij, r, 0.5 * (rho_i + self.fluid.density[j])
-                        )
-                        if ti.static(self.use_tensile):
-                            tensile_j = self.fluid.tensile_stress[j]
-                            if tensile_i + tensile_j > 0.0:
-                                w_dp, _ = wendland_c2_pair(self.particle_spacing, inv_h)
-                                term += tensile_term(
-                                    tensile_i, tensile_j, w / w_dp, self.tensile_exponent
-                                )
-                        acc -= (self.fluid.mass[j] * term * f) * r_ij
                 first_b, end_b = self.boundary_grid.slots_within(x_i, radius, row)
                 for b in range(first_b, end_b):
                     r_ib = x_i - self.boundary.position[b]
@@ -446,45 +483,38 @@ class Solver:
             grad_c = ti.Vector([0.0, 0.0])
             phase_i, rest_i = self.fluid.phase[i], self.fluid.rest_density[i]
             c0_i = ti.sqrt(self.gamma * self.reference_pressure / rest_i)
-            radius = self._search_radius()
-            first_row, last_row = self.grid.rows_within(x_i, radius)
-            for row in range(first_row, last_row + 1):
-                first, end = self.grid.slots_within(x_i, radius, row)
-                for j in range(first, end):
-                    r_ij = x_i - self.fluid.position[j]
-                    h_ij = self._pair_h(h_i, self.fluid.smoothing_length[j])
-                    r2 = r_ij.dot(r_ij)
-                    if j != i and r2 < 4.0 * h_ij * h_ij:
-                        r = ti.sqrt(r2)
-                        w, f = wendland_c2_pair(r, 1.0 / h_ij)
-                        grad_w = f * r_ij
-                        v_j = self.fluid.velocity[j]
-                        rate += density_rate(self.fluid.mass[j], v_i - v_j, grad_w)
-                        if ti.static(self.shifting > 0.0):
-                            grad_c += self.fluid.mass[j] / self.fluid.density[j] * grad_w
-                        xsph += xsph_correction(
-                            self.fluid.mass[j],
+            for k in range(self.neighbours.count[i]):
+                j = self.neighbours.neighbours[i, k]
+                r_ij = x_i - self.fluid.position[j]
+                h_ij = self._pair_h(h_i, self.fluid.smoothing_length[j])
+                r = r_ij.norm()
+                if not r < 2.0 * h_ij:  # outside the support (or not finite)
+                    continue
+                w, f = wendland_c2_pair(r, 1.0 / h_ij)
+                grad_w = f * r_ij
+                v_j = self.fluid.velocity[j]
+                rate += density_rate(self.fluid.mass[j], v_i - v_j, grad_w)
+                if ti.static(self.shifting > 0.0):
+                    grad_c += self.fluid.mass[j] / self.fluid.density[j] * grad_w
+                xsph += xsph_correction(
+                    self.fluid.mass[j], rho_i, self.fluid.density[j], v_i, v_j, w
+                )
+                if ti.static(self.density_diffusion > 0.0):  # noqa: SIM102 (compile-time)
+                    if self.fluid.phase[j] == phase_i:
+                        rate += density_diffusion(
+                            self.density_diffusion,
+                            h_ij,
+                            c0_i,
                             rho_i,
                             self.fluid.density[j],
-                            v_i,
-                            v_j,
-                            w,
+                            self._hydrostatic_density_jump(i, j, r_ij.y),
+                            self.fluid.mass[j] / self.fluid.density[j],
+                            f,
                         )
-                        if ti.static(self.density_diffusion > 0.0):  # noqa: SIM102 (compile-time)
-                            if self.fluid.phase[j] == phase_i:
-                                rate += density_diffusion(
-                                    self.density_diffusion,
-                                    h_ij,
-                                    c0_i,
-                                    rho_i,
-                                    self.fluid.density[j],
-                                    self._hydrostatic_density_jump(i, j, r_ij.y),
-                                    self.fluid.mass[j] / self.fluid.density[j],
-                                    r_ij,
-                                    r,
-                                    grad_w,
-                                )
-                if ti.static(self.dummy_walls):
+            if ti.static(self.dummy_walls):
+                radius = self._wall_search_radius()
+                first_row, last_row = self.wall_grid.rows_within(x_i, radius)
+                for row in range(first_row, last_row + 1):
                     wall_rate, wall_grad_c = self._dummy_wall_density_rate(i, radius, row)
                     rate += wall_rate
                     grad_c += wall_grad_c
@@ -503,22 +533,20 @@ class Solver:
                 self.fluid.smoothing_length[i],
                 self.fluid.phase[i],
             )
-            numerator, denominator = 0.0, 0.0
-            radius = self._search_radius()
-            first_row, last_row = self.grid.rows_within(x_i, radius)
-            for row in range(first_row, last_row + 1):
-                first, end = self.grid.slots_within(x_i, radius, row)
-                for j in range(first, end):
-                    r_ij = x_i - self.fluid.position[j]
+            # i itself first, then its listed neighbours of the same phase
+            numerator, denominator = shepard_weights(
+                self.fluid.mass[i], self.fluid.density[i], wendland_c2(0.0, h_i)
+            )
+            for k in range(self.neighbours.count[i]):
+                j = self.neighbours.neighbours[i, k]
+                if self.fluid.phase[j] == phase_i:
+                    r = (x_i - self.fluid.position[j]).norm()
                     h_ij = self._pair_h(h_i, self.fluid.smoothing_length[j])
-                    r2 = r_ij.dot(r_ij)
-                    if self.fluid.phase[j] == phase_i and r2 < 4.0 * h_ij * h_ij:
-                        r = ti.sqrt(r2)
-                        num, den = shepard_weights(
-                            self.fluid.mass[j], self.fluid.density[j], wendland_c2(r, h_ij)
-                        )
-                        numerator += num
-                        denominator += den
+                    num, den = shepard_weights(
+                        self.fluid.mass[j], self.fluid.density[j], wendland_c2(r, h_ij)
+                    )
+                    numerator += num
+                    denominator += den
             self.fluid.scratch_density[i] = numerator / denominator
         for i in range(self.n_fluid):
             rho = self.fluid.scratch_density[i]
@@ -643,15 +671,16 @@ class Solver:
         """Advance one midpoint step of ``dt`` seconds (``damping``: velocity share removed)."""
         interval = self.config.scheme.shepard_interval
         if interval and self.step_count > 0 and self.step_count % interval == 0:
+            self._refresh_neighbours()
             self._shepard_reinitialise()
         self._half_drift(dt)
-        if self.grid.drift[None] > self.sort_skin:
-            self._sort_fluid()
+        self._refresh_neighbours()
         self._update_pressure()
         if self.dummy_walls:
             self._wall_pressure()
         self._forces()
         self._kick_and_drift(dt, damping)
+        self._refresh_neighbours()
         self._density_rate_and_xsph()
         self._finish(dt)
         self.step_count += 1
@@ -818,7 +847,10 @@ class Solver:
         (so a restored solver continues bit for bit), as numpy arrays."""
         state = {name: field.to_numpy() for name, field in self.fluid.carried_fields().items()}
         state["cell_start"] = self.grid.cell_start.to_numpy()
-        state["search"] = np.array([self._support_h[None], self.grid.drift[None]], dtype=np.float64)
+        state["list_position"] = self.neighbours.position.to_numpy()
+        state["search"] = np.array(
+            [self._support_h[None], self.grid.drift[None], self.list_radius], dtype=np.float64
+        )
         state["boundary_position"] = self.boundary.position.to_numpy()[: self.boundary.n]
         state["time"] = np.array(self.time, dtype=np.float64)
         state["counters"] = np.array(
@@ -831,7 +863,11 @@ class Solver:
         for name, field in self.fluid.carried_fields().items():
             field.from_numpy(state[name])
         self.grid.cell_start.from_numpy(state["cell_start"])
-        self._support_h[None], self.grid.drift[None] = (float(v) for v in state["search"])
+        support, drift, self.list_radius = (float(v) for v in state["search"])
+        self._support_h[None], self.grid.drift[None] = support, drift
+        self.neighbours.position.from_numpy(state["list_position"])
+        self.neighbours.rebuild(self.grid, self.list_radius)
+        self._check_neighbour_room()
         self._load_boundary(state["boundary_position"].astype(float))
         self.time = float(state["time"])
         self.step_count, self.settled_steps, gate = (int(v) for v in state["counters"])

@@ -56,6 +56,30 @@ def test_health_check_names_quantity_and_particle(solver, name, value, quantity,
     assert f"first offending particle(s): #{particle} at (x, z)" in error.reason
 
 
+def test_clustered_particles_overflow_the_neighbour_lists_and_are_named(solver):
+    # More particles piled on one spot than a neighbour list has room for: the next
+    # re-sort (forced by declaring that the particles moved) fails and names the
+    # particles whose lists overflow: in the pile or next to it.
+    state = solver.save_state()
+    room = solver.neighbours.capacity
+    piled = state["position"].copy()
+    piled[: room + 5] = piled[SLOT] + 1e-5 * np.arange(room + 5)[:, None]
+    solver.fluid.position.from_numpy(piled)
+    solver.grid.drift[None] = 1.0
+    try:
+        with pytest.raises(SimulationError) as failure:
+            solver.step(1e-5)
+    finally:
+        solver.restore_state(state)
+    error = failure.value
+    assert error.quantity == "neighbours"
+    assert f"room for {room}" in error.reason
+    slot_of = {int(pid): k for k, pid in enumerate(state["particle_id"])}
+    for particle in error.particles:  # the pile, or close enough to list all of it
+        distance = np.linalg.norm(piled[slot_of[particle]] - state["position"][SLOT])
+        assert distance < solver.list_radius
+
+
 def test_a_collapsing_time_step_names_the_particle(solver):
     particle, restore = spoil(solver, "smoothing_length", 0.0)
     try:

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from taichi_sph import runtime
 from taichi_sph.config import RuntimeConfig
-from taichi_sph.neighbour_grid import NeighbourGrid
+from taichi_sph.neighbour_grid import NeighbourGrid, NeighbourList
 
 RADIUS = 0.03
 
@@ -199,3 +199,40 @@ def test_a_search_widened_by_the_drift_finds_the_neighbours_of_moved_particles()
     assert np.array_equal(count.to_numpy(), expected)
     count_neighbours(0.0)
     assert (count.to_numpy() < expected).any()
+
+
+def test_neighbour_lists_hold_exactly_the_pairs_in_reach_in_slot_order():
+    # Lists built from a grid whose particles drifted since the sort: each list holds
+    # exactly the others within the radius now, in ascending slot order (so a sum over
+    # a list adds its terms in the order of a grid walk); a list too long for its room
+    # reports its true length.
+    runtime.init(RuntimeConfig(precision="f64"))
+    rng = np.random.default_rng(5)
+    n, drift = 400, 0.3 * RADIUS
+    points = rng.uniform([-0.05, -0.02], [0.35, 0.13], size=(n, 2))
+    position = ti.Vector.field(2, ti.f64, n)
+    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), RADIUS / 2, RADIUS, n)
+    position.from_numpy(points)
+    grid.sort(position, n)
+    sorted_points = points[grid.order.to_numpy()]
+    moved = sorted_points + rng.uniform(-drift, drift, size=(n, 2)) / np.sqrt(2)
+    position.from_numpy(moved)
+    grid.drift[None] = drift
+    distance = np.linalg.norm(moved[:, None] - moved[None, :], axis=-1)
+    expected = [
+        np.flatnonzero((row < RADIUS) & (np.arange(n) != i)) for i, row in enumerate(distance)
+    ]
+    room = max(len(e) for e in expected)
+
+    lists = NeighbourList(n, room)
+    lists.build(grid, position, RADIUS)
+    counts, table = lists.count.to_numpy(), lists.neighbours.to_numpy()
+    for i in range(n):
+        assert np.array_equal(table[i, : counts[i]], expected[i]), i
+    assert lists.most[None] == room
+    assert lists.fullest[None] == min(i for i in range(n) if len(expected[i]) == room)
+
+    short = NeighbourList(n, room - 1)
+    short.build(grid, position, RADIUS)
+    assert short.most[None] == room
+    assert np.array_equal(short.count.to_numpy(), counts)

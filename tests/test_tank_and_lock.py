@@ -149,16 +149,21 @@ def test_short_lock_exchange_runs_both_ways_at_a_plausible_speed(lock_f32):
 def test_f32_and_f64_agree_on_the_front(lock_f32):
     # Round-off changes individual particle paths, not the current: the dense
     # fronts of the two precisions agree within 3 particle spacings (fronts are
-    # detected on columns one spacing wide) at all times (measured 2), the light
-    # fronts within 5 (measured 2-4: the paper scheme's light nose is ragged), and
-    # the dense-front speed within 10 % (measured 2-6 %). The light front's speed,
-    # fitted over 0.2-0.4 m only by t* = 6, differs by 8-16 %: not checked.
+    # detected on columns one spacing wide) at all times (measured 2), and the
+    # dense-front speed within 10 % (measured 2-6 %). The paper scheme's light nose
+    # is ragged: its detected tip jumps by a few spacings with round-off alone (two
+    # f32 builds that differ only in summation order: up to 4 dp apart). Measured
+    # f32 against f64: median 1 dp, largest 4 dp with the grid-walk pair sums and
+    # 6 dp (one output, t* = 4.6) with the neighbour lists; checked: median within
+    # 2, all times within 6. The light front's speed, fitted over 0.2-0.4 m only
+    # by t* = 6, differs by 8-35 %: not checked.
     config = small_config(**LOCK_200).replace(runtime={"precision": "f64"})
     ds64 = run(config).dataset
     ds32 = lock_f32.dataset
     difference = np.abs(ds64.front_position - ds32.front_position) / config.case.particle_spacing
     assert float(difference.sel(current="dense").max()) <= 3 + 1e-9
-    assert float(difference.sel(current="light").max()) <= 5 + 1e-9
+    assert float(difference.sel(current="light").median()) <= 2 + 1e-9
+    assert float(difference.sel(current="light").max()) <= 6 + 1e-9
     assert float(ds64.front_speed.sel(current="dense")) == pytest.approx(
         float(ds32.front_speed.sel(current="dense")), rel=0.10
     )
