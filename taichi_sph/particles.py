@@ -16,11 +16,19 @@ class FluidParticles:
     correction's ``R_k``, m2 s-2 kg-1 m3, zero where ``p >= 0``),
     ``smoothing_length`` (m), ``mass`` (kg m-1), ``phase`` (:class:`Phase`),
     ``concentration_gradient`` (``sum_j V_j grad W_ij``, m-1, for particle shifting),
+    ``displacement`` (path length since the last neighbour sort, m),
     ``particle_id`` (index in the initial layout; stable across reordering).
     """
 
     VECTORS = ("position", "velocity", "transport_velocity", "acceleration")
-    SCALARS = ("density", "rest_density", "density_rate", "smoothing_length", "mass")
+    SCALARS = (
+        "density",
+        "rest_density",
+        "density_rate",
+        "smoothing_length",
+        "mass",
+        "displacement",
+    )
     DERIVED = ("pressure", "sound_speed", "specific_volume", "tensile_stress")
     DERIVED_VECTORS = ("concentration_gradient",)
 

@@ -198,7 +198,6 @@ class Solver:
         self._worst_particle = ti.field(ti.i32, ())
         self._largest_h = ti.field(real, ())
         self._support_h = ti.field(real, ())
-        self._moved = ti.field(real, ())
 
         self.time = 0.0
         """Simulated time since gate removal, s (settling steps are not timed)."""
@@ -226,9 +225,9 @@ class Solver:
         self._load_walls(initial.wall_position)
         self._support_h[None] = max(h0, float(initial.smoothing_length.max()))
         self._sort_fluid()
-        self._update_pressure()
         self._density_rate_and_xsph()
         self._set_transport_velocity()
+        self._compute_time_step()
 
     # ------------------------------------------------------------------ setup
     def _load_boundary(self, position: np.ndarray) -> None:
@@ -244,12 +243,15 @@ class Solver:
         self.wall_grid.sort(self.wall.position, self.wall.n)
 
     def _sort_fluid(self) -> None:
-        """Sort the particles into their cells and list every particle's neighbours."""
+        """Sort the particles into their cells, list every particle's neighbours and
+        evaluate the equation of state in the new order."""
         self.grid.sort(self.fluid.position, self.n_fluid)
         self.fluid.reorder(self.grid.order)
+        self._clear_displacement()
         self.list_radius = 2.0 * ((1.0 + SEARCH_MARGIN) * self._support_h[None] + self.list_skin)
         self.neighbours.build(self.grid, self.fluid.position, self.list_radius)
         self._check_neighbour_room()
+        self._update_pressure()  # the per-particle factors, in the new slot order
 
     def _check_neighbour_room(self) -> None:
         most, room = int(self.neighbours.most[None]), self.neighbours.capacity
@@ -293,17 +295,21 @@ class Solver:
             h = ti.max(h_i, h_j)
         return h
 
-    @ti.kernel
-    def _update_pressure(self):
+    @ti.func
+    def _equation_of_state(self, i):
         # Tait EOS per phase, one common B (SCHEME.md "Equation of state"), and the
         # per-particle factors of the pair terms.
+        rho, rest = self.fluid.density[i], self.fluid.rest_density[i]
+        p = pressure(rho, rest, self.reference_pressure, self.gamma)
+        self.fluid.pressure[i] = p
+        self.fluid.sound_speed[i] = sound_speed(rho, rest, self.reference_pressure, self.gamma)
+        self.fluid.specific_volume[i] = 1.0 / rho
+        self.fluid.tensile_stress[i] = tensile_coefficient(p, rho, self.tensile_coefficient)
+
+    @ti.kernel
+    def _update_pressure(self):
         for i in range(self.n_fluid):
-            rho, rest = self.fluid.density[i], self.fluid.rest_density[i]
-            p = pressure(rho, rest, self.reference_pressure, self.gamma)
-            self.fluid.pressure[i] = p
-            self.fluid.sound_speed[i] = sound_speed(rho, rest, self.reference_pressure, self.gamma)
-            self.fluid.specific_volume[i] = 1.0 / rho
-            self.fluid.tensile_stress[i] = tensile_coefficient(p, rho, self.tensile_coefficient)
+            self._equation_of_state(i)
 
     @ti.kernel
     def _wall_pressure(self):
@@ -556,30 +562,43 @@ class Solver:
                 self.fluid.mass[i] / rho
             )
 
+    @ti.func
+    def _stable_time_step(self, h_i, rho_i, i):
+        # Courant condition h_i / (2 c_i), optionally with a force limit (s).
+        c_i = sound_speed(rho_i, self.fluid.rest_density[i], self.reference_pressure, self.gamma)
+        dt = self.courant_factor * courant_time_step(h_i, c_i)
+        if ti.static(self.force_factor > 0.0):
+            dt = ti.min(
+                dt, self.force_factor * force_time_step(h_i, self.fluid.acceleration[i].norm())
+            )
+        return dt
+
     @ti.kernel
-    def _compute_time_step(self) -> float:
-        # Courant condition dt = min h_i / (2 c_i), optionally with a force limit.
+    def _compute_time_step(self):
+        # dt = min_i of the stable steps (at construction; _finish does it after a step).
         self._time_step_field[None] = 1.0e30
         for i in range(self.n_fluid):
-            h_i = self.fluid.smoothing_length[i]
-            c_i = sound_speed(
-                self.fluid.density[i],
-                self.fluid.rest_density[i],
-                self.reference_pressure,
-                self.gamma,
-            )
-            dt = self.courant_factor * courant_time_step(h_i, c_i)
-            if ti.static(self.force_factor > 0.0):
-                dt = ti.min(
-                    dt, self.force_factor * force_time_step(h_i, self.fluid.acceleration[i].norm())
-                )
+            dt = self._stable_time_step(self.fluid.smoothing_length[i], self.fluid.density[i], i)
             ti.atomic_min(self._time_step_field[None], dt)
-        return self._time_step_field[None]
+
+    @ti.func
+    def _displace(self, i, shift):
+        # Move particle i by shift (m), and track how far any particle may be from
+        # where the neighbour sort saw it.
+        self.fluid.position[i] += shift
+        moved = self.fluid.displacement[i] + shift.norm()
+        self.fluid.displacement[i] = moved
+        ti.atomic_max(self.grid.drift[None], moved)
+
+    @ti.kernel
+    def _clear_displacement(self):
+        for i in range(self.n_fluid):
+            self.fluid.displacement[i] = 0.0
 
     @ti.kernel
     def _half_drift(self, dt: float):
-        # x^{n+1/2}, rho^{n+1/2}, h^{n+1/2}; the largest h sets the neighbour search.
-        self._moved[None] = 0.0
+        # x^{n+1/2}, rho^{n+1/2}, h^{n+1/2} and the EOS there; the largest h sets the
+        # neighbour search.
         self._support_h[None] = self.initial_smoothing_length
         for i in range(self.n_fluid):
             rho, rate = self.fluid.density[i], self.fluid.density_rate[i]
@@ -587,26 +606,22 @@ class Solver:
             self.fluid.smoothing_length[i] = h
             ti.atomic_max(self._support_h[None], h)
             self.fluid.density[i] = rho + 0.5 * dt * rate
-            shift = 0.5 * dt * self.fluid.transport_velocity[i]
-            self.fluid.position[i] += shift
-            ti.atomic_max(self._moved[None], shift.norm())
-        self.grid.drift[None] += self._moved[None]
+            self._equation_of_state(i)
+            self._displace(i, 0.5 * dt * self.fluid.transport_velocity[i])
 
     @ti.kernel
     def _kick_and_drift(self, dt: float, damping: float):
         # v^{n+1} = v^n + dt F^{n+1/2} (damped while settling); x += dt/2 v^{n+1}.
-        self._moved[None] = 0.0
         for i in range(self.n_fluid):
             v = (self.fluid.velocity[i] + dt * self.fluid.acceleration[i]) * (1.0 - damping)
             self.fluid.velocity[i] = v
-            self.fluid.position[i] += 0.5 * dt * v
-            ti.atomic_max(self._moved[None], 0.5 * dt * v.norm())
-        self.grid.drift[None] += self._moved[None]
+            self._displace(i, 0.5 * dt * v)
 
     @ti.kernel
     def _finish(self, dt: float):
-        # XSPH shift, rho^{n+1} = rho^{n+1/2} + dt/2 D^{n+1}, h^{n+1}; store v^ = v + eps xi.
-        self._moved[None] = 0.0
+        # XSPH shift, rho^{n+1} = rho^{n+1/2} + dt/2 D^{n+1}, h^{n+1}; store v^ = v + eps xi;
+        # and the next step's dt from the new state.
+        self._time_step_field[None] = 1.0e30
         for i in range(self.n_fluid):
             xsph = self.xsph_eps * self.fluid.transport_velocity[i]
             shift = 0.5 * dt * xsph
@@ -619,8 +634,7 @@ class Solver:
                     self.fluid.concentration_gradient[i],
                     MAX_SHIFT * self.particle_spacing,
                 )
-            self.fluid.position[i] += shift
-            ti.atomic_max(self._moved[None], shift.norm())
+            self._displace(i, shift)
             rho_new = self.fluid.density[i] + 0.5 * dt * self.fluid.density_rate[i]
             self.fluid.density[i] = rho_new
             h_new = full_step_smoothing_length(
@@ -629,7 +643,7 @@ class Solver:
             self.fluid.smoothing_length[i] = h_new
             ti.atomic_max(self._support_h[None], h_new)
             self.fluid.transport_velocity[i] = self.fluid.velocity[i] + xsph
-        self.grid.drift[None] += self._moved[None]
+            ti.atomic_min(self._time_step_field[None], self._stable_time_step(h_new, rho_new, i))
 
     @ti.kernel
     def _set_transport_velocity(self):
@@ -664,8 +678,9 @@ class Solver:
 
     # ------------------------------------------------------------- time loop
     def time_step(self) -> float:
-        """The step the stability rules allow now, s."""
-        return float(self._compute_time_step())
+        """The step the stability rules allow in the current state, s (reduced on the
+        device at the end of each step, so this is one number read back)."""
+        return float(self._time_step_field[None])
 
     def step(self, dt: float, damping: float = 0.0) -> None:
         """Advance one midpoint step of ``dt`` seconds (``damping``: velocity share removed)."""
@@ -675,7 +690,6 @@ class Solver:
             self._shepard_reinitialise()
         self._half_drift(dt)
         self._refresh_neighbours()
-        self._update_pressure()
         if self.dummy_walls:
             self._wall_pressure()
         self._forces()
@@ -848,6 +862,7 @@ class Solver:
         state = {name: field.to_numpy() for name, field in self.fluid.carried_fields().items()}
         state["cell_start"] = self.grid.cell_start.to_numpy()
         state["list_position"] = self.neighbours.position.to_numpy()
+        state["time_step"] = np.array(self._time_step_field[None], dtype=np.float64)
         state["search"] = np.array(
             [self._support_h[None], self.grid.drift[None], self.list_radius], dtype=np.float64
         )
@@ -865,6 +880,7 @@ class Solver:
         self.grid.cell_start.from_numpy(state["cell_start"])
         support, drift, self.list_radius = (float(v) for v in state["search"])
         self._support_h[None], self.grid.drift[None] = support, drift
+        self._time_step_field[None] = float(state["time_step"])
         self.neighbours.position.from_numpy(state["list_position"])
         self.neighbours.rebuild(self.grid, self.list_radius)
         self._check_neighbour_room()

@@ -81,15 +81,18 @@ def test_clustered_particles_overflow_the_neighbour_lists_and_are_named(solver):
 
 
 def test_a_collapsing_time_step_names_the_particle(solver):
-    particle, restore = spoil(solver, "smoothing_length", 0.0)
+    # The time step is reduced at the end of each step: the step after a particle's
+    # smoothing length collapsed to zero is refused, naming that particle.
+    state = solver.save_state()
+    particle, _ = spoil(solver, "smoothing_length", 0.0)
     try:
         with pytest.raises(SimulationError) as failure:
             solver.settle()
     finally:
-        restore()
+        solver.restore_state(state)
     assert failure.value.quantity == "time_step"
     assert failure.value.particles[0] == particle
-    assert failure.value.reason.startswith("time step collapsed to 0.0 s at step 0")
+    assert failure.value.reason.startswith("time step collapsed to 0.0 s at step 1")
 
 
 def test_a_failed_run_saves_its_last_good_state(tmp_path, monkeypatch):
