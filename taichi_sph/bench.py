@@ -40,6 +40,11 @@ class BenchResult:
     threads: int
 
 
+DEFAULT_WARMUP = 50
+"""Untimed steps: past the first Shepard step (step 40) and a neighbour-list rebuild,
+so that no kernel is compiled inside the timed steps."""
+
+
 def default_steps(nx: int) -> int:
     """Timed steps: about 2e7 particle-steps, between 10 and 500."""
     particles = nx * nx // 10
@@ -106,7 +111,7 @@ def _measure(
 def measure(
     nx: int,
     steps: int | None = None,
-    warmup: int = 20,
+    warmup: int = DEFAULT_WARMUP,
     arch: str = "cpu",
     precision: str = "f32",
     threads: int | None = None,

@@ -13,6 +13,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from .bench import DEFAULT_WARMUP
 from .config import (
     ARCHES,
     CASES,
@@ -267,7 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="timed steps (default: about 2e7 particle-steps, 10..500)",
     )
-    bench.add_argument("--warmup", type=int, default=20, help="untimed steps first")
+    bench.add_argument(
+        "--warmup", type=int, default=DEFAULT_WARMUP, help="untimed steps first (default 50)"
+    )
     bench.add_argument("--arch", choices=ARCHES, default="cpu")
     bench.add_argument("--precision", choices=PRECISIONS, default="f32")
     bench.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")

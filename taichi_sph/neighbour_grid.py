@@ -25,6 +25,12 @@ import math
 
 import taichi as ti
 
+PAIR_LOOP_BLOCK = 256
+"""Particles per parallel task in the loops over neighbours: small tasks let one
+thread take over another's share when that thread wakes late (at 500 x 50 on 2
+cores the force pass's 90th-percentile time fell from 3.4-4.8 ms to 2.6-3.1 ms,
+its median from 2.55 to 2.5 ms)."""
+
 
 @ti.data_oriented
 class NeighbourGrid:
@@ -147,6 +153,7 @@ class NeighbourList:
         search widened by the grid's drift)."""
         self.most[None] = 0
         self.fullest[None] = self.n
+        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.n):
             x_i = self.position[i]
             found = 0

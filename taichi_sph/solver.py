@@ -49,7 +49,7 @@ from .momentum import (
     tensile_term,
     xsph_correction,
 )
-from .neighbour_grid import NeighbourGrid, NeighbourList
+from .neighbour_grid import PAIR_LOOP_BLOCK, NeighbourGrid, NeighbourList
 from .particles import BoundaryParticles, FluidParticles, WallParticles
 from .smoothing_kernels import boundary_w0, wendland_c2, wendland_c2_derivative, wendland_c2_pair
 from .time_integration import (
@@ -314,6 +314,7 @@ class Solver:
     @ti.kernel
     def _wall_pressure(self):
         # Dummy wall pressure extrapolated from the fluid (Adami et al. 2012, eq. 27).
+        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
         for w in range(self.wall.n):
             x_w = self.wall.position[w]
             numerator, denominator = 0.0, 0.0
@@ -344,6 +345,7 @@ class Solver:
     @ti.kernel
     def _forces(self):
         # Momentum equation: pressure, artificial viscosity, tensile term, walls, gravity.
+        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.n_fluid):
             x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
             p_i = self.fluid.pressure[i] + self.background_pressure
@@ -477,6 +479,7 @@ class Solver:
     @ti.kernel
     def _density_rate_and_xsph(self):
         # Continuity D_i and the XSPH sum xi_i, over fluid neighbours of both phases.
+        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.n_fluid):
             x_i, v_i, rho_i, h_i = (
                 self.fluid.position[i],
@@ -533,6 +536,7 @@ class Solver:
     def _shepard_reinitialise(self):
         # Shepard filter over same-phase neighbours only, i included (SCHEME.md "Density
         # re-initialisation"): rho_i = sum m_j W_ij / sum (m_j/rho_j) W_ij.
+        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.n_fluid):
             x_i, h_i, phase_i = (
                 self.fluid.position[i],
