@@ -107,11 +107,14 @@ def front_convergence(ds: xr.Dataset) -> plt.Figure:
     )
     depth = tank_depth(ds)
     for ax, s in zip(axes[0], ratios, strict=True):
-        for nx in full.resolution.values:
+        for k, nx in enumerate(full.resolution.values):
             one = full.sel(density_ratio=s, resolution=nx)
-            if str(one.status.values) == "completed":
+            if str(one.status.values) == "completed":  # one colour per resolution throughout
                 ax.plot(
-                    ds.t_star, one.front_position.sel(current="dense"), label=f"{nx} x {nx // 10}"
+                    ds.t_star,
+                    one.front_position.sel(current="dense"),
+                    color=f"C{k}",
+                    label=f"{nx} x {nx // 10}",
                 )
         t = ds.t_star.values
         ax.plot(
@@ -125,7 +128,11 @@ def front_convergence(ds: xr.Dataset) -> plt.Figure:
         ax.set_xlabel("t*")
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("dense front from gate (m)")
-    axes[0, -1].legend(fontsize=7)
+    lines: dict = {}  # every resolution that completed somewhere, not just in the last panel
+    for ax in axes[0]:
+        for line, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            lines.setdefault(label, line)
+    axes[0, -1].legend(list(lines.values()), list(lines), fontsize=7)
     return fig
 
 

@@ -245,6 +245,8 @@ class Solver:
     def _sort_fluid(self) -> None:
         """Sort the particles into their cells, list every particle's neighbours and
         evaluate the equation of state in the new order."""
+        if self._support_h[None] > self.max_smoothing_length:
+            self.check_health()  # the run has gone unstable: name the cause, not the lists
         self.grid.sort(self.fluid.position, self.n_fluid)
         self.fluid.reorder(self.grid.order)
         self._clear_displacement()

@@ -23,6 +23,7 @@ A study file is TOML::
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import itertools
 import json
@@ -364,11 +365,18 @@ def execute_point(
         )
 
 
-def run_file_problem(path: Path) -> str | None:
-    """Why ``path`` is not a complete run file (``None`` if it is one).
+OTHER_CONFIGURATION = "made with another configuration"
+
+
+def run_file_problem(path: Path, config: SimulationConfig | None = None) -> str | None:
+    """Why ``path`` is not a complete run file (of ``config``, if given; ``None`` if it is).
 
     The whole file is read, so a truncated or corrupt file is caught even when
-    its header survived.
+    its header survived. With ``config``, a completed file whose stored
+    configuration differs from it in anything but the runtime settings (threads,
+    precision, arch: how, not what, was computed) is reported as
+    :data:`OTHER_CONFIGURATION`: a study file that changed is not silently
+    answered with old runs.
     """
     if not path.is_file():
         return "missing"
@@ -376,14 +384,24 @@ def run_file_problem(path: Path) -> str | None:
         with xr.open_dataset(path, engine="netcdf4") as ds:
             ds.load()
             status = ds.attrs.get("status")
+            stored = ds.attrs.get("run_config_json")
     except (OSError, ValueError, RuntimeError, KeyError) as error:
         return f"unreadable run file {path} ({error})"
-    return None if status == "completed" else f"status {status!r}"
+    if status != "completed":
+        return f"status {status!r}"
+    if config is not None:
+        try:
+            made = SimulationConfig.from_dict(json.loads(stored))
+        except (TypeError, ValueError, ConfigError):
+            return OTHER_CONFIGURATION
+        if dataclasses.replace(made, runtime=config.runtime) != config:
+            return OTHER_CONFIGURATION
+    return None
 
 
-def run_file_complete(path: Path) -> bool:
-    """True if ``path`` is a readable run file whose status is ``completed``."""
-    return run_file_problem(path) is None
+def run_file_complete(path: Path, config: SimulationConfig | None = None) -> bool:
+    """True if ``path`` is a readable, completed run file (of ``config``, if given)."""
+    return run_file_problem(path, config) is None
 
 
 @dataclass
@@ -512,9 +530,11 @@ def run_study(
     )
     todo = []
     for point in study.points:
-        problem = None if force else run_file_problem(runs_dir / f"{point.run_id}.nc")
+        problem = None if force else run_file_problem(runs_dir / f"{point.run_id}.nc", point.config)
         if force or problem is not None:
-            if problem is not None and problem.startswith("unreadable"):
+            if problem is not None and (
+                problem.startswith("unreadable") or problem == OTHER_CONFIGURATION
+            ):
                 reporter.note(f"{point.run_id}: {problem}; it is run again")
             todo.append(point)
         else:

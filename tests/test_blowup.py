@@ -80,6 +80,21 @@ def test_clustered_particles_overflow_the_neighbour_lists_and_are_named(solver):
         assert distance < solver.list_radius
 
 
+def test_a_grown_smoothing_length_is_named_before_the_lists_overflow(solver):
+    # A particle whose h doubled (its density fell to a quarter) widens the neighbour
+    # lists past their room; the re-sort names the smoothing length, the cause.
+    state = solver.save_state()
+    particle, _ = spoil(solver, "smoothing_length", 2.0 * solver.initial_smoothing_length)
+    solver.grid.drift[None] = 1.0
+    try:
+        with pytest.raises(SimulationError) as failure:
+            solver.step(1e-5)
+    finally:
+        solver.restore_state(state)
+    assert failure.value.quantity == "smoothing_length"
+    assert failure.value.particles[0] == particle
+
+
 def test_a_collapsing_time_step_names_the_particle(solver):
     # The time step is reduced at the end of each step: the step after a particle's
     # smoothing length collapsed to zero is refused, naming that particle.

@@ -297,6 +297,30 @@ def test_a_truncated_run_file_is_reported_and_run_again(tmp_path, capsys):
     assert run_file_complete(run_file)
 
 
+def test_a_run_made_with_another_configuration_is_run_again(tmp_path, capsys):
+    # The study file changes after a run completed (a longer run, same run id): the
+    # old file is not taken for the new point. The runtime settings alone do not
+    # count as a change.
+    path = tiny_study(tmp_path, '"case.nx" = [40]')
+    out = tmp_path / "out"
+    run_study(path, out=out, progress=False)
+    run_file = out / "runs" / "lock-exchange_s0.910_nx40_dh1.00.nc"
+    point = load_study(path).points[0]
+    assert run_file_problem(run_file, point.config) is None
+    other_threads = point.config.replace(runtime={"threads": 7})
+    assert run_file_complete(run_file, other_threads)
+    path.write_text(path.read_text().replace("t_star_end = 0.2", "t_star_end = 0.3"))
+    longer = load_study(path).points[0]
+    assert longer.run_id == point.run_id
+    assert run_file_problem(run_file, longer.config) == "made with another configuration"
+    capsys.readouterr()
+    run_study(path, out=out, progress=True)
+    assert "made with another configuration; it is run again" in capsys.readouterr().err
+    with xr.open_dataset(run_file) as ds:
+        assert float(ds.t_star.max()) == pytest.approx(0.3)
+    assert run_file_complete(run_file, longer.config)
+
+
 def test_a_killed_worker_fails_its_run_the_study_goes_on_and_a_rerun_resumes(
     tmp_path, monkeypatch, capsys
 ):
