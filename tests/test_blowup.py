@@ -56,6 +56,19 @@ def test_health_check_names_quantity_and_particle(solver, name, value, quantity,
     assert f"first offending particle(s): #{particle} at (x, z)" in error.reason
 
 
+def resort_failure(solver: Solver) -> SimulationError:
+    """The error of one short step forced to re-sort the (spoiled) particles: the
+    drift is declared larger than any list skin. The solver's state is restored."""
+    state = solver.save_state()
+    solver.grid.drift[None] = 1.0
+    try:
+        with pytest.raises(SimulationError) as failure:
+            solver.step(1e-5)
+    finally:
+        solver.restore_state(state)
+    return failure.value
+
+
 def test_clustered_particles_overflow_the_neighbour_lists_and_are_named(solver):
     # More particles piled on one spot than a neighbour list has room for: the next
     # re-sort (forced by declaring that the particles moved) fails and names the
@@ -65,13 +78,8 @@ def test_clustered_particles_overflow_the_neighbour_lists_and_are_named(solver):
     piled = state["position"].copy()
     piled[: room + 5] = piled[SLOT] + 1e-5 * np.arange(room + 5)[:, None]
     solver.fluid.position.from_numpy(piled)
-    solver.grid.drift[None] = 1.0
-    try:
-        with pytest.raises(SimulationError) as failure:
-            solver.step(1e-5)
-    finally:
-        solver.restore_state(state)
-    error = failure.value
+    error = resort_failure(solver)
+    solver.restore_state(state)
     assert error.quantity == "neighbours"
     assert f"room for {room}" in error.reason
     slot_of = {int(pid): k for k, pid in enumerate(state["particle_id"])}
@@ -83,16 +91,11 @@ def test_clustered_particles_overflow_the_neighbour_lists_and_are_named(solver):
 def test_a_grown_smoothing_length_is_named_before_the_lists_overflow(solver):
     # A particle whose h doubled (its density fell to a quarter) widens the neighbour
     # lists past their room; the re-sort names the smoothing length, the cause.
-    state = solver.save_state()
-    particle, _ = spoil(solver, "smoothing_length", 2.0 * solver.initial_smoothing_length)
-    solver.grid.drift[None] = 1.0
-    try:
-        with pytest.raises(SimulationError) as failure:
-            solver.step(1e-5)
-    finally:
-        solver.restore_state(state)
-    assert failure.value.quantity == "smoothing_length"
-    assert failure.value.particles[0] == particle
+    particle, restore = spoil(solver, "smoothing_length", 2.0 * solver.initial_smoothing_length)
+    error = resort_failure(solver)
+    restore()
+    assert error.quantity == "smoothing_length"
+    assert error.particles[0] == particle
 
 
 def test_a_collapsing_time_step_names_the_particle(solver):
