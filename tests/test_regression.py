@@ -2,26 +2,33 @@
 never changes results beyond round-off. Regenerate (only for an intended physics
 change) with: python -m tests.test_regression"""
 
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
+from taichi_sph.config import scheme_preset
 from taichi_sph.solver import Solver
 
 from .helpers import small_config
 
 REFERENCE = Path(__file__).parent / "data" / "regression_small.json"
+REFERENCE_IMPROVED = Path(__file__).parent / "data" / "regression_small_improved.json"
+"""Written by version 0.1.0 (before the neighbour lists), like ``REFERENCE``."""
 CHECKED = slice(0, None, 7)
 """Every 7th particle is stored."""
 
 
-def small_run() -> dict[str, list[float]]:
-    """s = 0.91, 40 x 4, f64, 1 thread: 60 settling steps, gate removal, 0.2 s
-    (Shepard steps included)."""
+def small_run(scheme: str = "paper") -> dict[str, list[float]]:
+    """s = 0.91, 40 x 4, f64, 1 thread: 60 settling steps (paper; the improved preset
+    has none), gate removal, 0.2 s (Shepard steps included)."""
     config = small_config(case={"nx": 40}, scheme={"settle_steps": 60}).replace(
         runtime={"precision": "f64", "threads": 1}
     )
+    if scheme != "paper":
+        config = dataclasses.replace(config, scheme=scheme_preset(scheme))
     solver = Solver(config)
     solver.settle()
     solver.remove_gate()
@@ -36,11 +43,14 @@ def small_run() -> dict[str, list[float]]:
     }
 
 
-def test_small_run_matches_stored_reference():
+@pytest.mark.parametrize(
+    ("scheme", "stored"), [("paper", REFERENCE), ("improved", REFERENCE_IMPROVED)]
+)
+def test_small_run_matches_stored_reference(scheme, stored):
     # Tolerances are round-off after about 200 steps in f64: positions to 1e-9 m (1e-7 dp),
     # velocities to 1e-7 m/s, densities to 1e-9 relative.
-    reference = json.loads(REFERENCE.read_text())
-    got = small_run()
+    reference = json.loads(stored.read_text())
+    got = small_run(scheme)
     assert got["steps"] == reference["steps"]
     np.testing.assert_allclose(got["x"], reference["x"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(got["z"], reference["z"], rtol=0, atol=1e-9)
@@ -70,4 +80,5 @@ def test_results_are_bitwise_identical_across_runs_and_thread_counts():
 
 if __name__ == "__main__":
     REFERENCE.write_text(json.dumps(small_run(), indent=1))
-    print(f"wrote {REFERENCE}")
+    REFERENCE_IMPROVED.write_text(json.dumps(small_run("improved"), indent=1))
+    print(f"wrote {REFERENCE} and {REFERENCE_IMPROVED}")
