@@ -214,6 +214,12 @@ class SchemeConfig:
         unchanged but keeps the pressure positive under a lid, where the Tait
         pressure fluctuates about zero: a negative dummy-wall pressure would pull
         particles into the wall. Reported pressures exclude it.
+    hydrostatic_split:
+        The momentum equation takes ``p - rho1 g (H - z)``, the pressure less the
+        light fluid's hydrostatic pressure, and gravity becomes
+        ``-g (1 - rho1/rho_i)``: the same force in the continuum, but the pair sums
+        see a pressure of order the buoyancy scale instead of ``rho g H`` (off:
+        the paper's).
     pressure_gradient:
         Pair form of the pressure force: ``"monaghan"``, ``p_i/rho_i^2 +
         p_j/rho_j^2`` (the paper's), or ``"multiphase"``, ``(p_i + p_j)/(rho_i
@@ -265,6 +271,7 @@ class SchemeConfig:
     wall_gap: float = 1.75
     density_diffusion: float = 0.0
     background_pressure: float = 0.0
+    hydrostatic_split: bool = False
     pressure_gradient: str = "monaghan"
     particle_shifting: float = 0.0
     xsph_eps: float = 0.5
@@ -343,7 +350,8 @@ SCHEME_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "improved": {
         "wall_model": "dummy",
-        "background_pressure": 0.2,
+        "background_pressure": 0.1,
+        "hydrostatic_split": True,
         "pressure_gradient": "multiphase",
         "particle_shifting": 2.0,
         "settle_steps": 0,

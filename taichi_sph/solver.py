@@ -165,6 +165,9 @@ class Solver:
         self.background_pressure = (
             scheme.background_pressure * case.density_heavy * case.gravity * case.tank_depth
         )
+        self.hydrostatic_split = scheme.hydrostatic_split
+        self.split_density = case.density_light
+        self.split_top = case.tank_depth
 
         n = len(self.state.position)
         self.n_fluid = n
@@ -350,10 +353,14 @@ class Solver:
         ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.n_fluid):
             x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
-            p_i = self.fluid.pressure[i] + self.background_pressure
+            p_i = self._momentum_pressure(self.fluid.pressure[i], x_i.y)
             volume_i, tensile_i = self.fluid.specific_volume[i], self.fluid.tensile_stress[i]
             h_i, c_i = self.fluid.smoothing_length[i], self.fluid.sound_speed[i]
             acc = ti.Vector([0.0, -self.gravity])
+            if ti.static(self.hydrostatic_split):
+                # -grad p / rho - g z^ = -grad(p - p1) / rho - g (1 - rho1 / rho) z^, with
+                # p1 = rho1 g (H - z): the momentum equation rewritten, not approximated
+                acc.y += self.gravity * self.split_density / rho_i
             for k in range(self.neighbours.count[i]):
                 j = self.neighbours.neighbours[i, k]
                 r_ij = x_i - self.fluid.position[j]
@@ -366,7 +373,7 @@ class Solver:
                 term = pressure_term(
                     p_i,
                     volume_i,
-                    self.fluid.pressure[j] + self.background_pressure,
+                    self._momentum_pressure(self.fluid.pressure[j], x_i.y - r_ij.y),
                     self.fluid.specific_volume[j],
                     self.pressure_gradient,
                 )
@@ -411,6 +418,15 @@ class Solver:
             self.fluid.acceleration[i] = acc
 
     @ti.func
+    def _momentum_pressure(self, p, z):
+        # The pressure the momentum pair sums see at height z (Pa): the background
+        # pressure added and, if split, the light fluid's hydrostatic pressure removed.
+        value = p + self.background_pressure
+        if ti.static(self.hydrostatic_split):
+            value -= self.split_density * self.gravity * (self.split_top - z)
+        return value
+
+    @ti.func
     def _dummy_wall_force(self, i, radius, row):
         # Pressure (and, if set, viscous) force of the dummy walls of one grid row on i.
         x_i, v_i, rho_i, p_i = (
@@ -432,12 +448,15 @@ class Solver:
                 grad_w = wendland_c2_derivative(r, h) / r * r_iw
                 p_w = self.wall.pressure[w]
                 rho_w = density_from_pressure(p_w, rest_i, self.reference_pressure, self.gamma)
-                p_b = self.background_pressure
                 # a wall pushes but never pulls (choice): under a lid the pressure
                 # fluctuates about zero and a negative pair term would draw i in
                 term = ti.max(
                     pressure_term(
-                        p_i + p_b, 1.0 / rho_i, p_w + p_b, 1.0 / rho_w, self.pressure_gradient
+                        self._momentum_pressure(p_i, x_i.y),
+                        1.0 / rho_i,
+                        self._momentum_pressure(p_w, x_i.y - r_iw.y),
+                        1.0 / rho_w,
+                        self.pressure_gradient,
                     ),
                     0.0,
                 )

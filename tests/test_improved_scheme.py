@@ -10,7 +10,7 @@ import pytest
 
 from taichi_sph.config import ConfigError, SimulationConfig, scheme_preset
 from taichi_sph.equation_of_state import density_from_pressure_np
-from taichi_sph.initial_conditions import Phase, build_initial_state
+from taichi_sph.initial_conditions import Phase, build_initial_state, hydrostatic_pressure
 from taichi_sph.simulation import run
 from taichi_sph.solver import Solver
 
@@ -90,6 +90,47 @@ def test_multiphase_pressure_form_exerts_no_force_from_uniform_pressure():
     g = config.case.gravity
     assert internal_acceleration("multiphase").max() < 1e-9 * g
     assert internal_acceleration("monaghan").max() > 0.05 * g
+
+
+def test_hydrostatic_split_shrinks_the_spurious_force_of_a_disordered_set():
+    # A two-layer block at rest with the hydrostatic density of its (jittered by
+    # 0.2 dp) positions, s = 0.976: the true force is zero, and the SPH pair sums
+    # err in proportion to the pressure they see (zeroth-order error ~ p/(rho h)
+    # times the disorder). With the split they see p_b plus the buoyancy-scale
+    # part instead of up to rho g H + p_b, so the spurious force on the interior
+    # shrinks (measured rms 0.72 g against 2.50 g at p_b = 0.2 rho g H, and mean
+    # upward 0.011 g against 0.041 g: the latter is larger than g' = 0.024 g).
+    config = improved(static_config(), tensile_correction=False).replace(
+        case={"density_light": 976.0}
+    )
+    case = config.case
+    block = free_block(config, jitter=0.2)
+    z = block.position[:, 1]
+    p = hydrostatic_pressure(
+        z,
+        np.full_like(z, 0.5 * case.tank_depth),
+        case.tank_depth,
+        case.density_light,
+        case.density_heavy,
+        case.gravity,
+    )
+    rho = density_from_pressure_np(p, block.rest_density, block.reference_pressure, 7.0)
+    block = dataclasses.replace(block, density=rho)
+    interior = (np.abs(block.position[:, 0] - 0.3) < 0.2) & (np.abs(z - 0.1) < 0.06)
+
+    def spurious(split: bool) -> tuple[float, float]:
+        scheme = dataclasses.replace(config.scheme, hydrostatic_split=split)
+        solver = Solver(dataclasses.replace(config, scheme=scheme), block)
+        solver._forces()
+        state = solver.fluid.to_numpy(("acceleration", "particle_id"))
+        acc = np.empty_like(state["acceleration"])
+        acc[state["particle_id"]] = state["acceleration"]
+        acc = acc[interior] / case.gravity
+        return float(np.sqrt(np.mean(np.sum(acc**2, axis=1)))), float(np.mean(acc[:, 1]))
+
+    (rms_split, mean_split), (rms_plain, mean_plain) = spurious(True), spurious(False)
+    assert rms_split < 0.5 * rms_plain
+    assert abs(mean_split) < 0.5 * abs(mean_plain)
 
 
 def exactly_hydrostatic(config: SimulationConfig):

@@ -15,20 +15,31 @@ from taichi_sph.solver import Solver
 from .helpers import small_config
 
 REFERENCE = Path(__file__).parent / "data" / "regression_small.json"
-REFERENCE_IMPROVED = Path(__file__).parent / "data" / "regression_small_improved.json"
-"""Written by version 0.1.0 (before the neighbour lists), like ``REFERENCE``."""
+REFERENCE_IMPROVED_0_2 = Path(__file__).parent / "data" / "regression_small_improved.json"
+"""The improved preset of versions 0.1-0.2 (no hydrostatic split, p_b = 0.2 rho g H),
+written by version 0.1.0 (before the neighbour lists), like ``REFERENCE``."""
+REFERENCE_IMPROVED = Path(__file__).parent / "data" / "regression_small_improved_0.3.json"
+"""The improved preset since version 0.3.0 (hydrostatic split, p_b = 0.1 rho g H)."""
+SCHEMES = {
+    "paper": {},
+    "improved-0.2": {"hydrostatic_split": False, "background_pressure": 0.2},
+    "improved": {},
+}
+"""Preset and changed fields of each stored run."""
 CHECKED = slice(0, None, 7)
 """Every 7th particle is stored."""
 
 
 def small_run(scheme: str = "paper") -> dict[str, list[float]]:
     """s = 0.91, 40 x 4, f64, 1 thread: 60 settling steps (paper; the improved preset
-    has none), gate removal, 0.2 s (Shepard steps included)."""
+    has none), gate removal, 0.2 s (Shepard steps included). ``scheme``: a key of
+    :data:`SCHEMES`."""
     config = small_config(case={"nx": 40}, scheme={"settle_steps": 60}).replace(
         runtime={"precision": "f64", "threads": 1}
     )
     if scheme != "paper":
-        config = dataclasses.replace(config, scheme=scheme_preset(scheme))
+        preset = scheme.split("-")[0]
+        config = dataclasses.replace(config, scheme=scheme_preset(preset, **SCHEMES[scheme]))
     solver = Solver(config)
     solver.settle()
     solver.remove_gate()
@@ -44,7 +55,12 @@ def small_run(scheme: str = "paper") -> dict[str, list[float]]:
 
 
 @pytest.mark.parametrize(
-    ("scheme", "stored"), [("paper", REFERENCE), ("improved", REFERENCE_IMPROVED)]
+    ("scheme", "stored"),
+    [
+        ("paper", REFERENCE),
+        ("improved-0.2", REFERENCE_IMPROVED_0_2),
+        ("improved", REFERENCE_IMPROVED),
+    ],
 )
 def test_small_run_matches_stored_reference(scheme, stored):
     # Tolerances are round-off after about 200 steps in f64: positions to 1e-9 m (1e-7 dp),
@@ -79,6 +95,10 @@ def test_results_are_bitwise_identical_across_runs_and_thread_counts():
 
 
 if __name__ == "__main__":
-    REFERENCE.write_text(json.dumps(small_run(), indent=1))
-    REFERENCE_IMPROVED.write_text(json.dumps(small_run("improved"), indent=1))
-    print(f"wrote {REFERENCE} and {REFERENCE_IMPROVED}")
+    for name, path in (
+        ("paper", REFERENCE),
+        ("improved-0.2", REFERENCE_IMPROVED_0_2),
+        ("improved", REFERENCE_IMPROVED),
+    ):
+        path.write_text(json.dumps(small_run(name), indent=1))
+        print(f"wrote {path}")

@@ -6,7 +6,7 @@ the worst RMS interface departure (dp), the worst share of particles across the
 initial interface, the rms speed and the rms departure of the pressure from
 hydrostatic at the end (Pa, against the buoyancy scale (rho2 - rho1) g H).
 
-python validation/static_factors.py --seconds 6
+python validation/static_factors.py --seconds 6 [--only improved]
 """
 
 import argparse
@@ -30,6 +30,10 @@ VARIANTS = {
         {"settle_steps": 0, "wall_model": "dummy", "background_pressure": 0.2},
     ),
     "improved": ("improved", {}),
+    "improved, no hydrostatic split, p_b = 0.2 (0.2.0's improved)": (
+        "improved",
+        {"hydrostatic_split": False, "background_pressure": 0.2},
+    ),
     "improved, Monaghan pressure form": ("improved", {"pressure_gradient": "monaghan"}),
     "improved, no shifting": ("improved", {"particle_shifting": 0.0}),
     "improved, repulsive walls (2000 settling steps)": (
@@ -44,6 +48,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=6.0, help="simulated time, s")
     parser.add_argument("--light", type=float, default=976.0, help="light density, kg m-3")
     parser.add_argument("--nx", type=int, default=60)
+    parser.add_argument("--only", default="", help="run the variants whose label contains this")
     args = parser.parse_args()
     case = CaseConfig(name="static", nx=args.nx, tank_length=0.6, density_light=args.light)
     dp, scale = case.particle_spacing, case.time_scale
@@ -62,6 +67,8 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|")
     for label, (preset, changes) in VARIANTS.items():
+        if args.only not in label:
+            continue
         config = SimulationConfig(case=case, scheme=scheme_preset(preset, **changes), output=output)
         start = time.perf_counter()
         result = run(config)
