@@ -360,8 +360,10 @@ SCHEME_PRESETS: dict[str, dict[str, Any]] = {
 """Named schemes: the fields in which each differs from :class:`SchemeConfig`'s
 defaults (the paper's). ``improved`` is chosen by measurement (``docs/validation.md``):
 dummy walls remove the wall layers' half kernel, the multiphase pressure form
-removes the spurious interface force, a small background pressure keeps the
-pressure under the lid positive, particle shifting keeps the sheared layers
+removes the spurious interface force, the hydrostatic split keeps the pair
+sums' pressure (and so their disorder error) of the buoyancy scale at every
+depth, a small background pressure keeps the pressure under the lid positive,
+particle shifting keeps the sheared layers
 evenly spread, and a hydrostatic lattice against dummy walls needs no settling."""
 
 

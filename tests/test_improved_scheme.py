@@ -226,3 +226,26 @@ def test_dummy_walls_count_as_boundary_particles():
     snap = solver.snapshot()
     assert solver.n_boundary == len(snap.boundary_x) > 0
     assert not np.any(snap.phase == Phase.BOUNDARY)
+
+
+def test_near_unity_lock_exchange_runs_at_benjamins_speed_both_ways():
+    # s = 0.976, 200 x 20, to t* = 3. In a Boussinesq lock exchange the dense and
+    # light currents mirror each other, and Benjamin's current runs at
+    # Fr_H = 0.5, i.e. 0.5 H per unit t*: 0.3 m by t* = 3 at full speed from the
+    # start; the fronts start from rest, so they trail that. Bounds: both fronts
+    # past 75 % of 0.3 m, and within 2 spacings of each other. Measured: 0.26 m
+    # for both. Without the hydrostatic split (the improved preset of 0.2.0) the
+    # dense front was at 0.14 m and the light one at 0.20 m at t* = 3; the paper
+    # preset's were at 0.15 m and 0.15 m.
+    config = improved(
+        small_config(
+            case={"nx": 200, "density_light": 976.0},
+            output={"t_star_end": 3.0, "output_interval": 0.25, "snapshot_t_star": ()},
+        )
+    )
+    result = run(config)
+    assert result.completed
+    front = result.dataset.front_position.isel(t_star=-1)
+    dense, light = float(front.sel(current="dense")), float(front.sel(current="light"))
+    assert min(dense, light) > 0.75 * 0.5 * config.case.tank_depth * 3.0
+    assert abs(dense - light) <= 2.0 * config.case.particle_spacing
