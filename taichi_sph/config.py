@@ -350,7 +350,7 @@ SCHEME_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "improved": {
         "wall_model": "dummy",
-        "background_pressure": 0.1,
+        "background_pressure": 0.2,
         "hydrostatic_split": True,
         "pressure_gradient": "multiphase",
         "particle_shifting": 2.0,

@@ -19,10 +19,10 @@ REFERENCE_IMPROVED_0_2 = Path(__file__).parent / "data" / "regression_small_impr
 """The improved preset of versions 0.1-0.2 (no hydrostatic split, p_b = 0.2 rho g H),
 written by version 0.1.0 (before the neighbour lists), like ``REFERENCE``."""
 REFERENCE_IMPROVED = Path(__file__).parent / "data" / "regression_small_improved_0.3.json"
-"""The improved preset since version 0.3.0 (hydrostatic split, p_b = 0.1 rho g H)."""
+"""The improved preset since version 0.3.0 (hydrostatic split, p_b = 0.2 rho g H)."""
 SCHEMES = {
     "paper": {},
-    "improved-0.2": {"hydrostatic_split": False, "background_pressure": 0.2},
+    "improved-0.2": {"hydrostatic_split": False},
     "improved": {},
 }
 """Preset and changed fields of each stored run."""
