@@ -23,7 +23,6 @@ A study file is TOML::
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import itertools
 import json
@@ -374,9 +373,9 @@ def run_file_problem(path: Path, config: SimulationConfig | None = None) -> str 
     The whole file is read, so a truncated or corrupt file is caught even when
     its header survived. With ``config``, a completed file whose stored
     configuration differs from it in anything but the runtime settings (threads,
-    precision, arch: how, not what, was computed) is reported as
-    :data:`OTHER_CONFIGURATION`: a study file that changed is not silently
-    answered with old runs.
+    precision, arch: how, not what, was computed), or lacks one of its fields
+    (written by an older version), is reported as :data:`OTHER_CONFIGURATION`:
+    a study file or a preset that changed is not silently answered with old runs.
     """
     if not path.is_file():
         return "missing"
@@ -391,10 +390,14 @@ def run_file_problem(path: Path, config: SimulationConfig | None = None) -> str 
         return f"status {status!r}"
     if config is not None:
         try:
-            made = SimulationConfig.from_dict(json.loads(stored))
-        except (TypeError, ValueError, ConfigError):
+            made = json.loads(stored)
+        except (TypeError, ValueError):
             return OTHER_CONFIGURATION
-        if dataclasses.replace(made, runtime=config.runtime) != config:
+        # the stored dict itself, not a configuration rebuilt from it: a file
+        # written before a field existed lacks it, and a rebuilt configuration
+        # would fill it in with today's value
+        wanted = json.loads(config.to_json())
+        if not isinstance(made, dict) or {**made, "runtime": None} != {**wanted, "runtime": None}:
             return OTHER_CONFIGURATION
     return None
 

@@ -1,6 +1,7 @@
 """Study runner: grid expansion, run ids, combination, failures, resume, dask, bad input,
 stop signals and damaged run files."""
 
+import json
 import os
 import signal
 import subprocess
@@ -319,6 +320,27 @@ def test_a_run_made_with_another_configuration_is_run_again(tmp_path, capsys):
     with xr.open_dataset(run_file) as ds:
         assert float(ds.t_star.max()) == pytest.approx(0.3)
     assert run_file_complete(run_file, longer.config)
+
+
+def test_a_run_file_from_before_a_field_existed_is_run_again(tmp_path):
+    # A run file written by an older version lacks the fields added since (e.g.
+    # hydrostatic_split, new in 0.3.0): rebuilt from its stored dict, today's
+    # value would fill the gap, and an improved-preset file of 0.2.0 would pass
+    # for the 0.3.0 preset.
+    path = tiny_study(tmp_path, '"case.nx" = [40]')
+    out = tmp_path / "out"
+    run_study(path, out=out, progress=False)
+    run_file = out / "runs" / "lock-exchange_s0.910_nx40_dh1.00.nc"
+    point = load_study(path).points[0]
+    with xr.open_dataset(run_file) as ds:
+        ds.load()
+    stored = json.loads(ds.attrs["run_config_json"])
+    del stored["scheme"]["hydrostatic_split"]
+    ds.attrs["run_config_json"] = json.dumps(stored)
+    older = tmp_path / "older.nc"
+    ds.to_netcdf(older)
+    assert run_file_problem(run_file, point.config) is None
+    assert run_file_problem(older, point.config) == "made with another configuration"
 
 
 def test_a_killed_worker_fails_its_run_the_study_goes_on_and_a_rerun_resumes(
