@@ -367,15 +367,32 @@ def execute_point(
 OTHER_CONFIGURATION = "made with another configuration"
 
 
+def _as_made(stored: dict[str, Any]) -> dict[str, Any]:
+    """A stored configuration dict as the version that wrote it ran it, runtime aside.
+
+    A field added later is missing from older files; its dataclass default (not a
+    preset's value) is what those versions did, since a new field's default keeps
+    the behaviour from before it existed. Rebuilding the file's configuration with
+    ``from_dict`` would instead fill in today's preset value, and an improved-preset
+    file of 0.2.0 would pass for the 0.3.0 preset.
+    """
+    defaults = SimulationConfig().to_dict()
+    made = {key: value for key, value in stored.items() if key not in defaults}
+    for section, values in defaults.items():
+        if section != "runtime":
+            made[section] = {**values, **stored.get(section, {})}
+    return made
+
+
 def run_file_problem(path: Path, config: SimulationConfig | None = None) -> str | None:
     """Why ``path`` is not a complete run file (of ``config``, if given; ``None`` if it is).
 
     The whole file is read, so a truncated or corrupt file is caught even when
     its header survived. With ``config``, a completed file whose stored
     configuration differs from it in anything but the runtime settings (threads,
-    precision, arch: how, not what, was computed), or lacks one of its fields
-    (written by an older version), is reported as :data:`OTHER_CONFIGURATION`:
-    a study file or a preset that changed is not silently answered with old runs.
+    precision, arch: how, not what, was computed) is reported as
+    :data:`OTHER_CONFIGURATION`: a study file or a preset that changed is not
+    silently answered with old runs (fields missing from older files: :func:`_as_made`).
     """
     if not path.is_file():
         return "missing"
@@ -393,11 +410,7 @@ def run_file_problem(path: Path, config: SimulationConfig | None = None) -> str 
             made = json.loads(stored)
         except (TypeError, ValueError):
             return OTHER_CONFIGURATION
-        # the stored dict itself, not a configuration rebuilt from it: a file
-        # written before a field existed lacks it, and a rebuilt configuration
-        # would fill it in with today's value
-        wanted = json.loads(config.to_json())
-        if not isinstance(made, dict) or {**made, "runtime": None} != {**wanted, "runtime": None}:
+        if not isinstance(made, dict) or _as_made(made) != _as_made(json.loads(config.to_json())):
             return OTHER_CONFIGURATION
     return None
 

@@ -16,7 +16,7 @@ import xarray as xr
 
 from taichi_sph.checkpoint import folder_for, step_files
 from taichi_sph.cli import main
-from taichi_sph.config import ConfigError
+from taichi_sph.config import ConfigError, SimulationConfig
 from taichi_sph.result_dataset import write_dataset
 from taichi_sph.simulation import run
 from taichi_sph.study import (
@@ -322,25 +322,35 @@ def test_a_run_made_with_another_configuration_is_run_again(tmp_path, capsys):
     assert run_file_complete(run_file, longer.config)
 
 
-def test_a_run_file_from_before_a_field_existed_is_run_again(tmp_path):
+def test_a_run_file_from_before_a_field_existed_is_read_with_that_fields_old_behaviour(tmp_path):
     # A run file written by an older version lacks the fields added since (e.g.
-    # hydrostatic_split, new in 0.3.0): rebuilt from its stored dict, today's
-    # value would fill the gap, and an improved-preset file of 0.2.0 would pass
-    # for the 0.3.0 preset.
-    path = tiny_study(tmp_path, '"case.nx" = [40]')
-    out = tmp_path / "out"
-    run_study(path, out=out, progress=False)
-    run_file = out / "runs" / "lock-exchange_s0.910_nx40_dh1.00.nc"
-    point = load_study(path).points[0]
-    with xr.open_dataset(run_file) as ds:
-        ds.load()
-    stored = json.loads(ds.attrs["run_config_json"])
-    del stored["scheme"]["hydrostatic_split"]
-    ds.attrs["run_config_json"] = json.dumps(stored)
-    older = tmp_path / "older.nc"
-    ds.to_netcdf(older)
-    assert run_file_problem(run_file, point.config) is None
-    assert run_file_problem(older, point.config) == "made with another configuration"
+    # hydrostatic_split, new in 0.3.0), and those versions did what the field's
+    # default does (split off). So a paper-preset file of 0.2.0 still answers for
+    # the paper preset, but an improved-preset one does not answer for 0.3.0's
+    # improved preset (split on), as it would if the preset's value filled the gap.
+    def older_file(scheme: str) -> tuple[Path, SimulationConfig]:
+        (tmp_path / scheme).mkdir()
+        path = tiny_study(tmp_path / scheme, '"case.nx" = [40]')
+        text = path.read_text().replace("scheme = {", f'scheme = {{ name = "{scheme}",')
+        path.write_text(text)
+        out = tmp_path / scheme / "out"
+        run_study(path, out=out, progress=False)
+        run_file = out / "runs" / "lock-exchange_s0.910_nx40_dh1.00.nc"
+        config = load_study(path).points[0].config
+        assert run_file_problem(run_file, config) is None
+        with xr.open_dataset(run_file) as ds:
+            ds.load()
+        stored = json.loads(ds.attrs["run_config_json"])
+        del stored["scheme"]["hydrostatic_split"]
+        ds.attrs["run_config_json"] = json.dumps(stored)
+        older = tmp_path / scheme / "older.nc"
+        ds.to_netcdf(older)
+        return older, config
+
+    paper_file, paper = older_file("paper")
+    assert run_file_problem(paper_file, paper) is None
+    improved_file, improved = older_file("improved")
+    assert run_file_problem(improved_file, improved) == "made with another configuration"
 
 
 def test_a_killed_worker_fails_its_run_the_study_goes_on_and_a_rerun_resumes(
