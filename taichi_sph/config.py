@@ -363,8 +363,8 @@ dummy walls remove the wall layers' half kernel, the multiphase pressure form
 removes the spurious interface force, the hydrostatic split keeps the pair
 sums' pressure (and so their disorder error) of the buoyancy scale at every
 depth, a small background pressure keeps the pressure under the lid positive,
-particle shifting keeps the sheared layers
-evenly spread, and a hydrostatic lattice against dummy walls needs no settling."""
+particle shifting keeps the sheared layers evenly spread, and a hydrostatic
+lattice against dummy walls needs no settling."""
 
 
 def scheme_preset(name: str, **overrides: Any) -> SchemeConfig:
