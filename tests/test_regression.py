@@ -20,12 +20,12 @@ REFERENCE_IMPROVED_0_2 = Path(__file__).parent / "data" / "regression_small_impr
 written by version 0.1.0 (before the neighbour lists), like ``REFERENCE``."""
 REFERENCE_IMPROVED = Path(__file__).parent / "data" / "regression_small_improved_0.3.json"
 """The improved preset since version 0.3.0 (hydrostatic split, p_b = 0.2 rho g H)."""
-SCHEMES = {
-    "paper": {},
-    "improved-0.2": {"hydrostatic_split": False},
-    "improved": {},
+STORED = {
+    "paper": ("paper", {}, REFERENCE),
+    "improved-0.2": ("improved", {"hydrostatic_split": False}, REFERENCE_IMPROVED_0_2),
+    "improved": ("improved", {}, REFERENCE_IMPROVED),
 }
-"""Preset and changed fields of each stored run."""
+"""Each stored run: its preset, the fields changed from it, and its file."""
 CHECKED = slice(0, None, 7)
 """Every 7th particle is stored."""
 
@@ -33,13 +33,13 @@ CHECKED = slice(0, None, 7)
 def small_run(scheme: str = "paper") -> dict[str, list[float]]:
     """s = 0.91, 40 x 4, f64, 1 thread: 60 settling steps (paper; the improved preset
     has none), gate removal, 0.2 s (Shepard steps included). ``scheme``: a key of
-    :data:`SCHEMES`."""
+    :data:`STORED`."""
     config = small_config(case={"nx": 40}, scheme={"settle_steps": 60}).replace(
         runtime={"precision": "f64", "threads": 1}
     )
-    if scheme != "paper":
-        preset = scheme.split("-")[0]
-        config = dataclasses.replace(config, scheme=scheme_preset(preset, **SCHEMES[scheme]))
+    preset, changes, _ = STORED[scheme]
+    if preset != "paper":
+        config = dataclasses.replace(config, scheme=scheme_preset(preset, **changes))
     solver = Solver(config)
     solver.settle()
     solver.remove_gate()
@@ -54,18 +54,11 @@ def small_run(scheme: str = "paper") -> dict[str, list[float]]:
     }
 
 
-@pytest.mark.parametrize(
-    ("scheme", "stored"),
-    [
-        ("paper", REFERENCE),
-        ("improved-0.2", REFERENCE_IMPROVED_0_2),
-        ("improved", REFERENCE_IMPROVED),
-    ],
-)
-def test_small_run_matches_stored_reference(scheme, stored):
+@pytest.mark.parametrize("scheme", list(STORED))
+def test_small_run_matches_stored_reference(scheme):
     # Tolerances are round-off after about 200 steps in f64: positions to 1e-9 m (1e-7 dp),
     # velocities to 1e-7 m/s, densities to 1e-9 relative.
-    reference = json.loads(stored.read_text())
+    reference = json.loads(STORED[scheme][2].read_text())
     got = small_run(scheme)
     assert got["steps"] == reference["steps"]
     np.testing.assert_allclose(got["x"], reference["x"], rtol=0, atol=1e-9)
@@ -95,10 +88,6 @@ def test_results_are_bitwise_identical_across_runs_and_thread_counts():
 
 
 if __name__ == "__main__":
-    for name, path in (
-        ("paper", REFERENCE),
-        ("improved-0.2", REFERENCE_IMPROVED_0_2),
-        ("improved", REFERENCE_IMPROVED),
-    ):
+    for name, (_, _, path) in STORED.items():
         path.write_text(json.dumps(small_run(name), indent=1))
         print(f"wrote {path}")
