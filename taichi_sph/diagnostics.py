@@ -188,6 +188,33 @@ def potential_energy(mass: np.ndarray, z: np.ndarray, gravity: float) -> float:
     return float(gravity * np.sum(mass * z))
 
 
+def buoyancy_energy(
+    mass: np.ndarray, z: np.ndarray, dense: np.ndarray, density_ratio: float, gravity: float
+) -> float:
+    """``sum (1 - s) m g z`` over the dense particles, J m-1 (``s = rho1/rho2``).
+
+    The potential energy of the dense fluid's weight in excess of the light fluid
+    it displaces: the energy a lock exchange can release. Unlike
+    :func:`potential_energy` it leaves out the weight of the whole column (40 times
+    the buoyancy at s = 0.976), whose settling by a thirtieth of a spacing lowers
+    the potential energy by more than the release (README, "What is measured").
+    """
+    return float((1.0 - density_ratio) * gravity * np.sum(mass[dense] * z[dense]))
+
+
+def kinetic_over_released(kinetic: np.ndarray, buoyancy: np.ndarray) -> np.ndarray:
+    """Kinetic energy over the buoyancy energy released since the first output.
+
+    1 for a current that loses no energy (Benjamin's), under 1 where energy is
+    dissipated, over 1 where the scheme makes kinetic energy of its own (noise).
+    NaN where nothing has been released yet.
+    """
+    kinetic, buoyancy = np.asarray(kinetic, dtype=float), np.asarray(buoyancy, dtype=float)
+    released = buoyancy[0] - buoyancy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(released > 0, kinetic / released, np.nan)
+
+
 def front_speed(time: np.ndarray, front: np.ndarray, tank_depth: float) -> float:
     """Fitted front speed, m s-1 (definition: :data:`SPEED_COMMENT`)."""
     lo, hi = FIT_WINDOW[0] * tank_depth, FIT_WINDOW[1] * tank_depth

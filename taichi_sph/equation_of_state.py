@@ -33,6 +33,23 @@ def density_from_pressure(p, rest_density, b, gamma):
     return rest_density * ti.pow(ti.max(1.0 + p / b, 0.0), 1.0 / gamma)
 
 
+@ti.func
+def density_jump(rho, p, b, gamma, dp):
+    """Tait density change from ``(rho, p)`` under a pressure change ``dp``, kg m-3:
+    ``rho ((1 + x)^(1/gamma) - 1)`` with ``x = dp / (b + p)``, to second order in ``x``
+    (``x`` is below 0.003 over a kernel width with c0 = 10 v_max; relative error
+    below ``x^2 / 3``) and without a power."""
+    x = dp / (b + p)
+    inv_gamma = 1.0 / gamma
+    return rho * inv_gamma * x * (1.0 + 0.5 * (inv_gamma - 1.0) * x)
+
+
+def density_jump_np(rho: np.ndarray, p: np.ndarray, b: float, gamma: float, dp: np.ndarray):
+    """numpy twin of :func:`density_jump`, kg m-3."""
+    x = np.asarray(dp) / (b + np.asarray(p))
+    return np.asarray(rho) / gamma * x * (1.0 + 0.5 * (1.0 / gamma - 1.0) * x)
+
+
 def pressure_np(rho: np.ndarray, rest_density: np.ndarray, b: float, gamma: float) -> np.ndarray:
     """numpy twin of :func:`pressure`, Pa."""
     return b * (np.power(np.asarray(rho) / rest_density, gamma) - 1.0)

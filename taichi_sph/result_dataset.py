@@ -63,6 +63,15 @@ VARIABLES: dict[str, dict[str, str]] = {
         "long_name": "potential energy of the fluid above the bed per unit width",
         "units": "J m-1",
     },
+    "buoyancy_energy": {
+        "long_name": "potential energy of the dense fluid's excess weight per unit width",
+        "units": "J m-1",
+        "comment": (
+            "sum of (1 - rho1/rho2) m g z over the dense particles: what the current can "
+            "release; kinetic_energy over its drop from t_star = 0 is 1 for a current that "
+            "loses no energy (Benjamin's), under 1 when energy is dissipated"
+        ),
+    },
     "interface_rms_departure": {
         "long_name": "RMS departure of the dense-layer thickness from its initial value",
         "units": "m",
@@ -128,6 +137,7 @@ class RunRecord:
     bed_pressure: list[np.ndarray] = field(default_factory=list)
     kinetic_energy: list[float] = field(default_factory=list)
     potential_energy: list[float] = field(default_factory=list)
+    buoyancy_energy: list[float] = field(default_factory=list)
     interface_rms_departure: list[float] = field(default_factory=list)
     crossed_fraction: list[float] = field(default_factory=list)
     snapshot_t_star: list[float] = field(default_factory=list)
@@ -225,6 +235,7 @@ def build_run_dataset(
         "bed_pressure": (("t_star", "x"), _padded(record.bed_pressure, (nx,), n_t)),
         "kinetic_energy": (("t_star",), _padded(record.kinetic_energy, (), n_t)),
         "potential_energy": (("t_star",), _padded(record.potential_energy, (), n_t)),
+        "buoyancy_energy": (("t_star",), _padded(record.buoyancy_energy, (), n_t)),
         "interface_rms_departure": (("t_star",), _padded(record.interface_rms_departure, (), n_t)),
         "crossed_fraction": (("t_star",), _padded(record.crossed_fraction, (), n_t)),
         "front_speed": (("current",), front_speed),

@@ -99,6 +99,9 @@ def record_output(
     )
     record.kinetic_energy.append(diag.kinetic_energy(snap.mass, snap.u, snap.w))
     record.potential_energy.append(diag.potential_energy(snap.mass, snap.z, geometry.gravity))
+    record.buoyancy_energy.append(
+        diag.buoyancy_energy(snap.mass, snap.z, dense, config.case.density_ratio, geometry.gravity)
+    )
     columns = diag.interface_columns(geometry.tank_length, geometry.particle_spacing)
     rms, crossed = diag.interface_departure(
         snap.x, snap.z, volume, dense, initial_interface(config), columns

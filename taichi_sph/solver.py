@@ -27,7 +27,7 @@ import taichi as ti
 
 from . import runtime
 from .config import SimulationConfig
-from .equation_of_state import density_from_pressure, pressure, sound_speed
+from .equation_of_state import density_from_pressure, density_jump, pressure, sound_speed
 from .initial_conditions import (
     SMOOTHING_LENGTH_HEADROOM,
     InitialState,
@@ -489,13 +489,11 @@ class Solver:
         return rate, grad_c
 
     @ti.func
-    def _hydrostatic_density_jump(self, i, j, height_above_j):
+    def _hydrostatic_density_jump(self, rho_i, p_i, rho_j, height_above_j):
         # rho^H_j - rho_i: the Tait density of i's phase under the hydrostatic pressure
         # p_i + rho_bar g (z_i - z_j), less rho_i (second order in z_i - z_j)
-        rest_i, rho_i = self.fluid.rest_density[i], self.fluid.density[i]
-        p_i = pressure(rho_i, rest_i, self.reference_pressure, self.gamma)
-        p_j = p_i + 0.5 * (rho_i + self.fluid.density[j]) * self.gravity * height_above_j
-        return density_from_pressure(p_j, rest_i, self.reference_pressure, self.gamma) - rho_i
+        dp = 0.5 * (rho_i + rho_j) * self.gravity * height_above_j
+        return density_jump(rho_i, p_i, self.reference_pressure, self.gamma, dp)
 
     @ti.kernel
     def _density_rate_and_xsph(self):
@@ -513,6 +511,9 @@ class Solver:
             grad_c = ti.Vector([0.0, 0.0])
             phase_i, rest_i = self.fluid.phase[i], self.fluid.rest_density[i]
             c0_i = ti.sqrt(self.gamma * self.reference_pressure / rest_i)
+            p_i = 0.0
+            if ti.static(self.density_diffusion > 0.0):
+                p_i = pressure(rho_i, rest_i, self.reference_pressure, self.gamma)
             for k in range(self.neighbours.count[i]):
                 j = self.neighbours.neighbours[i, k]
                 r_ij = x_i - self.fluid.position[j]
@@ -537,7 +538,9 @@ class Solver:
                             c0_i,
                             rho_i,
                             self.fluid.density[j],
-                            self._hydrostatic_density_jump(i, j, r_ij.y),
+                            self._hydrostatic_density_jump(
+                                rho_i, p_i, self.fluid.density[j], r_ij.y
+                            ),
                             self.fluid.mass[j] / self.fluid.density[j],
                             f,
                         )

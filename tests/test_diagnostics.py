@@ -91,6 +91,32 @@ def test_energies():
     assert diag.potential_energy(mass, np.array([0.1, 0.2]), 10.0) == pytest.approx(8.0)
 
 
+def test_buoyancy_energy_sees_the_exchange_not_the_column_settling():
+    # A two-layer column (dense below z = 0.1 m, s = 0.9): swapping the layers
+    # raises the dense fluid's centre by 0.1 m, so the buoyancy energy grows by
+    # (1 - s) M g 0.1; settling the whole column by 1 mm changes it only by the
+    # dense fluid's share, (1 - s) M g 0.001, where the full potential energy
+    # drops by the whole weight times 1 mm, twenty times more.
+    x, z = lattice()
+    mass = np.full(x.shape, 1000.0 * DP * DP)
+    dense = z < 0.1
+    dense_mass = float(mass[dense].sum())
+
+    def energy(z_, dense_):
+        return diag.buoyancy_energy(mass, z_, dense_, 0.9, 9.81)
+
+    assert energy(z, ~dense) - energy(z, dense) == pytest.approx(0.1 * 9.81 * 0.1 * dense_mass)
+    settled = energy(z, dense) - energy(z - 0.001, dense)
+    assert settled == pytest.approx(0.1 * 9.81 * 0.001 * dense_mass)
+    whole = diag.potential_energy(mass, z, 9.81) - diag.potential_energy(mass, z - 0.001, 9.81)
+    assert whole == pytest.approx(20 * settled)
+
+
+def test_kinetic_over_released():
+    ratio = diag.kinetic_over_released([0.0, 1.0, 3.0], [10.0, 8.0, 6.0])
+    assert np.isnan(ratio[0]) and ratio[1:].tolist() == [0.5, 0.75]
+
+
 def test_interface_departure():
     x, z = lattice()
     volume = np.full(x.shape, DP * DP)

@@ -8,6 +8,8 @@ from taichi_sph import runtime
 from taichi_sph.config import RuntimeConfig
 from taichi_sph.equation_of_state import (
     density_from_pressure_np,
+    density_jump,
+    density_jump_np,
     pressure,
     pressure_np,
     reference_pressure,
@@ -41,15 +43,35 @@ def test_per_phase_sound_speeds_share_one_reference_pressure():
     assert c[0] == pytest.approx(C0 * np.sqrt(1000.0 / 910.0), rel=1e-12)
 
 
+def test_density_jump_matches_the_tait_law_over_a_kernel_width():
+    # The second-order series against the exact Tait law, for a parcel at the
+    # bed and at the lid moved up or down by two smoothing lengths (0.015 m at
+    # 200 x 20, the widest a pair gets): dp = rho g dz, x = dp / (B + p) < 0.003.
+    # Bound: relative error below x^2 / 3 (the series' next term), i.e. < 3e-6.
+    rest = 1000.0
+    rho = np.array([1000.0, 1001.0, 1001.0, 1000.0])
+    p = pressure_np(rho, rest, B, GAMMA)
+    dp = np.array([1.0, -1.0, 1.0, -1.0]) * rest * 9.81 * 0.015
+    exact = density_from_pressure_np(p + dp, rest, B, GAMMA) - rho
+    x = dp / (B + p)
+    assert np.all(np.abs(x) < 0.003)
+    np.testing.assert_array_less(
+        np.abs(density_jump_np(rho, p, B, GAMMA, dp) / exact - 1.0), x * x / 3.0
+    )
+
+
 def test_taichi_twins():
     runtime.init(RuntimeConfig(precision="f64"))
-    out = ti.field(ti.f64, 2)
+    out = ti.field(ti.f64, 3)
 
     @ti.kernel
     def evaluate(rho: ti.f64, rest: ti.f64):
         out[0] = pressure(rho, rest, B, GAMMA)
         out[1] = sound_speed(rho, rest, B, GAMMA)
+        out[2] = density_jump(rho, out[0], B, GAMMA, 30.0)
 
     evaluate(1003.0, 1000.0)
-    assert out[0] == pytest.approx(pressure_np(1003.0, 1000.0, B, GAMMA), rel=1e-12)
+    p = pressure_np(1003.0, 1000.0, B, GAMMA)
+    assert out[0] == pytest.approx(p, rel=1e-12)
     assert out[1] == pytest.approx(sound_speed_np(1003.0, 1000.0, B, GAMMA), rel=1e-12)
+    assert out[2] == pytest.approx(density_jump_np(1003.0, p, B, GAMMA, 30.0), rel=1e-12)

@@ -8,6 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from taichi_sph import diagnostics as diag
 from taichi_sph.config import ConfigError, SimulationConfig, scheme_preset
 from taichi_sph.equation_of_state import density_from_pressure_np
 from taichi_sph.initial_conditions import Phase, build_initial_state, hydrostatic_pressure
@@ -255,24 +256,45 @@ def test_dummy_walls_count_as_boundary_particles():
     assert not np.any(snap.phase == Phase.BOUNDARY)
 
 
-def test_near_unity_lock_exchange_runs_at_benjamins_speed_both_ways():
-    # s = 0.976, 200 x 20, to t* = 3. In a Boussinesq lock exchange the dense and
-    # light currents mirror each other, and Benjamin's current runs at
-    # Fr_H = 0.5, i.e. 0.5 H per unit t*: 0.3 m by t* = 3 at full speed from the
-    # start; the fronts start from rest, so they trail that. Bounds: both fronts
-    # past 65 % of 0.3 m, and within 2 spacings of each other. Measured: 0.23 m
-    # for both (0.26 m with p_b = 0.1). Without the hydrostatic split (the
-    # improved preset of 0.2.0) the dense front was at 0.14 m and the light one
-    # at 0.20 m at t* = 3; the paper preset's were at 0.15 m and 0.15 m.
+@pytest.fixture(scope="module")
+def near_unity_lock():
+    """s = 0.976 lock exchange, 200 x 20, improved preset, to t* = 3."""
     config = improved(
         small_config(
             case={"nx": 200, "density_light": 976.0},
             output={"t_star_end": 3.0, "output_interval": 0.25, "snapshot_t_star": ()},
         )
     )
-    result = run(config)
+    return config, run(config)
+
+
+def test_near_unity_lock_exchange_runs_at_benjamins_speed_both_ways(near_unity_lock):
+    # In a Boussinesq lock exchange the dense and light currents mirror each
+    # other, and Benjamin's current runs at Fr_H = 0.5, i.e. 0.5 H per unit t*:
+    # 0.3 m by t* = 3 at full speed from the start; the fronts start from rest,
+    # so they trail that. Bounds: both fronts past 65 % of 0.3 m, and within 2
+    # spacings of each other. Measured: 0.23 m for both (0.26 m with p_b = 0.1).
+    # Without the hydrostatic split (the improved preset of 0.2.0) the dense
+    # front was at 0.14 m and the light one at 0.20 m at t* = 3; the paper
+    # preset's were at 0.15 m and 0.15 m.
+    config, result = near_unity_lock
     assert result.completed
     front = result.dataset.front_position.isel(t_star=-1)
     dense, light = float(front.sel(current="dense")), float(front.sel(current="light"))
     assert min(dense, light) > 0.65 * 0.5 * config.case.tank_depth * 3.0
     assert abs(dense - light) <= 2.0 * config.case.particle_spacing
+
+
+def test_near_unity_lock_exchange_spends_only_the_energy_it_releases(near_unity_lock):
+    # Energy: the currents can only spend the buoyancy energy they release, so
+    # their kinetic energy stays below it (Benjamin's energy-conserving current
+    # keeps all of it). Bounds: kinetic over released energy at t* = 3 below 1,
+    # and above 0.6, i.e. at most 40 % lost to the scheme's own dissipation.
+    # Measured 0.69 (0.84 at t* = 0.25); in the 0.3.0 study runs the share kept
+    # at t* = 2.55 rises with resolution, 0.72 at 200 x 20 to 0.80 at 600 x 60.
+    # The paper preset in this same case: 3.3, kinetic energy the buoyancy
+    # never released (noise).
+    _, result = near_unity_lock
+    ds = result.dataset
+    ratio = diag.kinetic_over_released(ds.kinetic_energy.values, ds.buoyancy_energy.values)
+    assert 0.6 < ratio[-1] < 1.0

@@ -10,6 +10,8 @@ import argparse
 import json
 from pathlib import Path
 
+from energy_budget import kinetic_over_released
+
 from taichi_sph.config import CaseConfig, OutputConfig, SimulationConfig, scheme_preset
 from taichi_sph.result_dataset import write_dataset
 from taichi_sph.simulation import run
@@ -26,8 +28,11 @@ def main() -> None:
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     case = CaseConfig(nx=args.nx, density_light=args.light, depth_ratio=args.depth_ratio)
-    print("| variant | Fr_H dense | Fr_H light | h/H dense | front t*=2.55, 4.95 (m) | wall (s) |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| variant | Fr_H dense | Fr_H light | h/H dense | front t*=2.55, 4.95 (m) "
+        "| KE / released, t*=2.55, 5.7 | wall (s) |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for k, text in enumerate(args.variants):
         config = SimulationConfig(
             case=case,
@@ -38,7 +43,7 @@ def main() -> None:
         write_dataset(result.dataset, args.out / f"variant{k}.nc")
         ds = result.dataset
         if not result.completed:
-            print(f"| {text} | {result.status} | | | | |", flush=True)
+            print(f"| {text} | {result.status} | | | | | |", flush=True)
             continue
         fr = ds.froude_number
         depth = ds.current_depth.sel(current="dense").where(ds.t_star >= 3.0).mean()
@@ -47,6 +52,7 @@ def main() -> None:
             f"| {text} | {float(fr.sel(current='dense')):.3f} | "
             f"{float(fr.sel(current='light')):.3f} | {float(depth) / case.tank_depth:.3f} | "
             f"{float(front.sel(t_star=2.55)):.3f}, {float(front.sel(t_star=4.95)):.3f} | "
+            f"{kinetic_over_released(ds, 2.55):.3f}, {kinetic_over_released(ds, 5.7):.3f} | "
             f"{result.wall_seconds:.0f} |",
             flush=True,
         )
