@@ -354,7 +354,6 @@ SCHEME_PRESETS: dict[str, dict[str, Any]] = {
         "hydrostatic_split": True,
         "pressure_gradient": "multiphase",
         "particle_shifting": 2.0,
-        "density_diffusion": 0.1,
         "settle_steps": 0,
     },
 }
@@ -364,10 +363,8 @@ dummy walls remove the wall layers' half kernel, the multiphase pressure form
 removes the spurious interface force, the hydrostatic split keeps the pair
 sums' pressure (and so their disorder error) of the buoyancy scale at every
 depth, a small background pressure keeps the pressure under the lid positive,
-particle shifting keeps the sheared layers evenly spread, same-phase density
-diffusion damps the pressure noise so the currents keep more of the energy they
-release (new in 0.4), and a hydrostatic lattice against dummy walls needs no
-settling."""
+particle shifting keeps the sheared layers evenly spread, and a hydrostatic
+lattice against dummy walls needs no settling."""
 
 
 def scheme_preset(name: str, **overrides: Any) -> SchemeConfig:

@@ -39,12 +39,11 @@ def test_presets_are_named_and_read_back():
 def test_dummy_walls_hold_a_column_at_rest():
     # One fluid at rest in a closed 0.4 m x 0.2 m tank, no settling, 2 s free:
     # bed pressure within 5 % of hydrostatic (the SPH pressure of a disordered
-    # particle set fluctuates by a few per cent; measured 0.98-1.00 from 1 s to
-    # 2 s), rms speed below 0.02 m/s (measured 0.001-0.005 m/s, 0.002-0.005
-    # without density diffusion: the WCSPH noise floor, against 0.08-0.11 m/s
-    # with the paper's walls), and no particle nearer a wall than a quarter
-    # spacing (the lattice starts half a spacing off the walls; measured
-    # closest 0.44 dp).
+    # particle set fluctuates by a few per cent; measured 0.99-1.03), rms speed
+    # below 0.02 m/s (measured 0.008-0.011 m/s after 1 s: the WCSPH noise floor,
+    # against 0.08-0.11 m/s with the paper's walls), and no particle nearer a
+    # wall than a quarter spacing (the lattice starts half a spacing off the
+    # walls; measured closest 0.41 dp).
     config = improved(small_config(case={"name": "tank", "nx": 40, "tank_length": 0.4}))
     solver = Solver(config)
     solver.remove_gate()
@@ -230,8 +229,7 @@ def near_unity_static():
 def test_near_unity_static_tank_stays_flat_with_the_improved_preset(near_unity_static):
     # Issue 7's target for the static tank, over 3 s: RMS interface departure
     # below one spacing and under 1 % of particles across the interface.
-    # Measured: improved at most 0.29 dp and 0 % (0.23 dp without density
-    # diffusion); paper 1.1-3.8 dp and 5-34 % (below).
+    # Measured: improved at most 0.23 dp and 0 %; paper 1.1-3.6 dp and 5-35 % (below).
     ds = near_unity_static["improved"].dataset
     dp = 0.6 / 60
     assert near_unity_static["improved"].completed
@@ -275,8 +273,7 @@ def test_near_unity_lock_exchange_runs_at_benjamins_speed_both_ways(near_unity_l
     # other, and Benjamin's current runs at Fr_H = 0.5, i.e. 0.5 H per unit t*:
     # 0.3 m by t* = 3 at full speed from the start; the fronts start from rest,
     # so they trail that. Bounds: both fronts past 65 % of 0.3 m, and within 2
-    # spacings of each other. Measured: 0.24 m dense, 0.25 m light (0.23 m for
-    # both without density diffusion, 0.26 m with p_b = 0.1).
+    # spacings of each other. Measured: 0.23 m for both (0.26 m with p_b = 0.1).
     # Without the hydrostatic split (the improved preset of 0.2.0) the dense
     # front was at 0.14 m and the light one at 0.20 m at t* = 3; the paper
     # preset's were at 0.15 m and 0.15 m.
@@ -293,9 +290,8 @@ def test_near_unity_lock_exchange_spends_only_the_energy_it_releases(near_unity_
     # their kinetic energy stays below it (Benjamin's energy-conserving current
     # keeps all of it). Bounds: kinetic over released energy at t* = 3 below 1,
     # and above 0.6, i.e. at most 40 % lost to the scheme's own dissipation.
-    # Measured 0.73 (0.87 at t* = 0.25; without density diffusion 0.69); in the
-    # 0.3.0 study runs (no density diffusion) the share kept at t* = 2.55 rises
-    # with resolution, 0.72 at 200 x 20 to 0.80 at 600 x 60.
+    # Measured 0.69 (0.84 at t* = 0.25); in the 0.3.0 study runs the share kept
+    # at t* = 2.55 rises with resolution, 0.72 at 200 x 20 to 0.80 at 600 x 60.
     # The paper preset in this same case: 3.3, kinetic energy the buoyancy
     # never released (noise).
     _, result = near_unity_lock
