@@ -31,7 +31,8 @@ SHOWN = (2.55, 5.7)
 def buoyancy_energy(ds: xr.Dataset) -> xr.DataArray:
     """The run's ``buoyancy_energy`` along ``t_star`` (J m-1), or, for run files written
     before it existed (version 0.3.0 and older), along ``snapshot`` from the stored
-    particle positions."""
+    particle positions, with rest-density masses ``rho2 dp^2`` (within 0.5 % of the
+    particles' own)."""
     if "buoyancy_energy" in ds:
         return ds.buoyancy_energy
     a = ds.attrs
