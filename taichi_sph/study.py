@@ -638,6 +638,10 @@ def write_study_dataset(
     if pieces:
         combined = xr.merge(pieces, join="outer", compat="no_conflicts", combine_attrs="drop")
         combined = combined.reindex({d: coords[d] for d in dims}).set_coords("time")
+        for piece in pieces:  # the merge drops every variable's attributes: units, comments
+            for name, variable in piece.variables.items():
+                if not combined[name].attrs:
+                    combined[name].attrs = dict(variable.attrs)
     else:
         combined = xr.Dataset(coords={d: coords[d] for d in dims})
     for name, values in densities.items():

@@ -120,6 +120,11 @@ def test_runs_of_different_resolutions_combine_on_shared_coordinates(tmp_path):
         ds.kinetic_energy.sel(density_ratio=0.91, resolution=60, depth_ratio=1.0).values,
     )
     assert ds.froude_number.sel(current="dense", depth_ratio=1.0).to_pandas().shape == (2, 2)
+    # DATASET.md: units and long_name on every variable, in the study file too
+    for name, variable in ds.variables.items():
+        if name != "current":
+            assert "long_name" in variable.attrs and "units" in variable.attrs, name
+    assert ds.front_position.attrs["comment"] == run_file.front_position.attrs["comment"]
 
 
 def test_other_swept_fields_become_study_dimensions(tmp_path):
