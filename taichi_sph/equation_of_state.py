@@ -44,7 +44,9 @@ def density_jump(rho, p, b, gamma, dp):
     return rho * inv_gamma * x * (1.0 + 0.5 * (inv_gamma - 1.0) * x)
 
 
-def density_jump_np(rho: np.ndarray, p: np.ndarray, b: float, gamma: float, dp: np.ndarray):
+def density_jump_np(
+    rho: np.ndarray, p: np.ndarray, b: float, gamma: float, dp: np.ndarray
+) -> np.ndarray:
     """numpy twin of :func:`density_jump`, kg m-3."""
     x = np.asarray(dp) / (b + np.asarray(p))
     return np.asarray(rho) / gamma * x * (1.0 + 0.5 * (1.0 / gamma - 1.0) * x)
