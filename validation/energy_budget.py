@@ -47,7 +47,7 @@ def buoyancy_energy(ds: xr.Dataset) -> xr.DataArray:
     return xr.DataArray(values, coords={"t_star": ds.snapshot.values}, dims="t_star")
 
 
-def kinetic_over_released(ds: xr.Dataset, t_star: float) -> float:
+def kinetic_over_released_at(ds: xr.Dataset, t_star: float) -> float:
     """Kinetic energy over the buoyancy energy released by ``t_star`` (a snapshot time)."""
     buoyancy = buoyancy_energy(ds)
     kinetic = ds.kinetic_energy.sel(t_star=buoyancy.t_star)
@@ -74,7 +74,7 @@ def main() -> None:
                     float(ds.froude_number.sel(current="dense")),
                     depth_ratio,
                     float(benjamin_front_froude(depth_ratio)),
-                    *(kinetic_over_released(ds, t) for t in SHOWN),
+                    *(kinetic_over_released_at(ds, t) for t in SHOWN),
                 )
     shares = " | ".join(f"KE / released, t* = {t}" for t in SHOWN)
     print(f"| scheme | s | nx | Fr_H dense | h/H | Benjamin's Fr_H at that h | {shares} |")

@@ -10,7 +10,7 @@ import argparse
 import json
 from pathlib import Path
 
-from energy_budget import kinetic_over_released
+from energy_budget import kinetic_over_released_at
 
 from taichi_sph.config import CaseConfig, OutputConfig, SimulationConfig, scheme_preset
 from taichi_sph.result_dataset import write_dataset
@@ -52,7 +52,7 @@ def main() -> None:
             f"| {text} | {float(fr.sel(current='dense')):.3f} | "
             f"{float(fr.sel(current='light')):.3f} | {float(depth) / case.tank_depth:.3f} | "
             f"{float(front.sel(t_star=2.55)):.3f}, {float(front.sel(t_star=4.95)):.3f} | "
-            f"{kinetic_over_released(ds, 2.55):.3f}, {kinetic_over_released(ds, 5.7):.3f} | "
+            f"{kinetic_over_released_at(ds, 2.55):.3f}, {kinetic_over_released_at(ds, 5.7):.3f} | "
             f"{result.wall_seconds:.0f} |",
             flush=True,
         )
