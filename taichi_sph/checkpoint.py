@@ -28,6 +28,7 @@ import numpy as np
 
 from . import __version__
 from .config import CheckpointConfig, ConfigError, SimulationConfig
+from .health import HEALTH_CHECK_INTERVAL
 from .result_dataset import RunRecord, write_bytes_atomic
 
 FORMAT = "taichi-sph-checkpoint-1"
@@ -268,8 +269,9 @@ class Checkpointer:
     checkpoints, and keep a copy of the state at the last passed health check.
 
     Called as ``between_steps()`` by :meth:`Solver.settle` and
-    :meth:`Solver.advance_to`; raises :class:`~taichi_sph.interruption.Interrupted`
-    when ``stop`` was requested and :class:`SimulationError` if a health check fails.
+    :meth:`Solver.advance_to`, after the solver's own health check of that step
+    (at multiples of :data:`~taichi_sph.health.HEALTH_CHECK_INTERVAL`); raises
+    :class:`~taichi_sph.interruption.Interrupted` when ``stop`` was requested.
     """
 
     def __init__(
@@ -279,13 +281,11 @@ class Checkpointer:
         policy: CheckpointPolicy | None,
         stop=None,
         wall_seconds: float = 0.0,
-        good_every: int = 200,
     ) -> None:
         self.solver = solver
         self.record = record
         self.policy = policy
         self.stop = stop
-        self.good_every = good_every
         self._wall_before = wall_seconds
         self._start = time.perf_counter()
         self._last_write = self._start
@@ -309,9 +309,8 @@ class Checkpointer:
             )
             if due or late:
                 self.write()
-        if step % self.good_every == 0:
-            self.solver.check_health()
-            self.keep_good()
+        if step % HEALTH_CHECK_INTERVAL == 0:
+            self.keep_good()  # the solver has just passed its health check of this step
 
     def keep_good(self) -> None:
         """Remember the current state as the last good one (``save_state`` copies)."""

@@ -14,11 +14,13 @@ import time
 from pathlib import Path
 
 from .bench import DEFAULT_WARMUP
+from .cases import case_of
 from .config import (
     ARCHES,
     CASES,
     PRECISIONS,
     SCHEME_PRESETS,
+    ArchUnavailable,
     CaseConfig,
     CheckpointConfig,
     ConfigError,
@@ -297,11 +299,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
         depth_ratio=args.depth_ratio,
         lid=not args.free_surface,
     )
-    if case.name != "tank" and case.density_light >= case.density_heavy:
-        raise ConfigError(
-            f"--density-light ({case.density_light:g}) must be below --density-heavy "
-            f"({case.density_heavy:g})"
-        )
+    case_of(case).check_densities("--density-light", "--density-heavy")
     return SimulationConfig(
         case=case,
         scheme=scheme_preset(
@@ -538,11 +536,9 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as error:
         print(f"taichi-sph: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_USAGE
-    except RuntimeError as error:
-        if "not available" in str(error):
-            print(f"taichi-sph: error: {_one_line(error)}", file=sys.stderr)
-            return EXIT_USAGE
-        raise
+    except ArchUnavailable as error:
+        print(f"taichi-sph: error: {_one_line(error)}", file=sys.stderr)
+        return EXIT_USAGE
     except KeyboardInterrupt:
         print("taichi-sph: interrupted", file=sys.stderr)
         return 130

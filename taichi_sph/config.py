@@ -27,6 +27,10 @@ class ConfigError(ValueError):
     """A configuration value is missing, of the wrong type or impossible."""
 
 
+class ArchUnavailable(RuntimeError):
+    """The requested arch (e.g. ``cuda``) is not available on this machine."""
+
+
 def _require(condition: bool, message: str) -> None:
     if not condition:
         raise ConfigError(message)

@@ -68,3 +68,38 @@ def density_from_pressure_np(
 ) -> np.ndarray:
     """Inverse of the Tait law: the density at pressure ``p``, kg m-3."""
     return np.asarray(rest_density) * np.power(1.0 + np.asarray(p) / b, 1.0 / gamma)
+
+
+@ti.data_oriented
+class TaitEquationOfState:
+    """The Tait law with its reference pressure ``B`` (Pa) and exponent ``gamma``, for
+    a particle of rest density ``rest`` (kg m-3)."""
+
+    def __init__(self, reference_pressure: float, gamma: float) -> None:
+        self.reference_pressure = reference_pressure
+        self.gamma = gamma
+
+    @ti.func
+    def pressure(self, rho, rest):
+        """:func:`pressure`, Pa."""
+        return pressure(rho, rest, self.reference_pressure, self.gamma)
+
+    @ti.func
+    def sound_speed(self, rho, rest):
+        """:func:`sound_speed`, m s-1."""
+        return sound_speed(rho, rest, self.reference_pressure, self.gamma)
+
+    @ti.func
+    def density(self, p, rest):
+        """:func:`density_from_pressure`, kg m-3."""
+        return density_from_pressure(p, rest, self.reference_pressure, self.gamma)
+
+    @ti.func
+    def density_jump(self, rho, p, dp):
+        """:func:`density_jump`, kg m-3."""
+        return density_jump(rho, p, self.reference_pressure, self.gamma, dp)
+
+    @ti.func
+    def reference_sound_speed(self, rest):
+        """``c0_k = sqrt(gamma B / rho0_k)``, m s-1."""
+        return ti.sqrt(self.gamma * self.reference_pressure / rest)

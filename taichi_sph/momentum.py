@@ -1,40 +1,34 @@
-"""Pair terms of the fluid equations (SCHEME.md 2), one ``@ti.func`` each.
+"""Momentum equation (SCHEME.md 2): the pair terms as formulas (one ``@ti.func``
+each) and as term objects that carry their coefficients.
 
-``r_ij = x_i - x_j`` (m), ``v_ij = v_i - v_j`` (m s-1), ``grad_w`` is
-``grad_i W_ij`` (m-3). Each function returns one pair's contribution.
+``r_ij = x_i - x_j`` (m), ``v_ij = v_i - v_j`` (m s-1). A pair term has the units
+m5 kg-1 s-2: times ``m_j grad_i W_ij`` it is an acceleration. The solver's force pass
+sums ``-m_j (pressure + viscosity + tensile) F_ij r_ij`` over the neighbours.
 """
 
 import taichi as ti
 
-
-@ti.func
-def density_rate(mass_j, v_ij, grad_w):
-    """Continuity: ``m_j v_ij . grad_i W_ij`` (SCHEME.md eq. "continuity"), kg m-3 s-1."""
-    return mass_j * v_ij.dot(grad_w)
-
-
-MONAGHAN = 0
-MULTIPHASE = 1
-PRESSURE_GRADIENTS = {"monaghan": MONAGHAN, "multiphase": MULTIPHASE}
+from .smoothing_kernels import wendland_c2_pair
 
 
 @ti.func
-def pressure_term(p_i, volume_i, p_j, volume_j, form: ti.template()):
-    """Pressure part of the momentum pair term, m5 kg-1 s-2, from pressures (Pa) and
-    specific volumes ``1/rho`` (m3 kg-1): ``p_i/rho_i^2 + p_j/rho_j^2``
-    (``MONAGHAN``, the paper's) or ``(p_i + p_j)/(rho_i rho_j)`` (``MULTIPHASE``,
-    Colagrossi & Landrini 2003), which exerts no force from a uniform pressure
-    across a density jump."""
-    value = p_i * volume_i * volume_i + p_j * volume_j * volume_j
-    if ti.static(form == MULTIPHASE):
-        value = (p_i + p_j) * volume_i * volume_j
-    return value
+def monaghan_pressure_term(p_i, volume_i, p_j, volume_j):
+    """``p_i/rho_i^2 + p_j/rho_j^2`` from pressures (Pa) and specific volumes ``1/rho``
+    (m3 kg-1) (SCHEME.md "momentum")."""
+    return p_i * volume_i * volume_i + p_j * volume_j * volume_j
+
+
+@ti.func
+def multiphase_pressure_term(p_i, volume_i, p_j, volume_j):
+    """``(p_i + p_j)/(rho_i rho_j)`` (Colagrossi & Landrini 2003), which exerts no force
+    from a uniform pressure across a density jump."""
+    return (p_i + p_j) * volume_i * volume_j
 
 
 @ti.func
 def artificial_viscosity(alpha, signal_speed, v_ij, r_ij, r, rho_mean):
     """Monaghan (2005) ``Pi_ij = -alpha v_sig (v_ij . r_ij) / (rho_bar |r_ij|)`` when
-    approaching, else 0; same units as :func:`pressure_term`."""
+    approaching, else 0 (SCHEME.md "artificial viscosity")."""
     vr = v_ij.dot(r_ij)
     value = 0.0
     if vr < 0.0:
@@ -62,44 +56,111 @@ def tensile_coefficient(p, rho, coefficient):
 
 @ti.func
 def tensile_term(r_i, r_j, w_ratio, exponent: ti.template()):
-    """``(R_i + R_j) (W_ij / W(dp))^n``, same units as :func:`pressure_term`."""
+    """``(R_i + R_j) (W_ij / W(dp))^n`` (Monaghan 2000)."""
     return (r_i + r_j) * ti.pow(w_ratio, exponent)
 
 
-@ti.func
-def xsph_correction(mass_j, rho_i, rho_j, v_i, v_j, w):
-    """XSPH: ``(m_j / rho_bar_ij) (v_j - v_i) W_ij`` (times ``eps`` by the caller), m s-1."""
-    return mass_j / (0.5 * (rho_i + rho_j)) * (v_j - v_i) * w
+@ti.data_oriented
+class MonaghanPressure:
+    """The paper's pressure pair term, :func:`monaghan_pressure_term`."""
+
+    @ti.func
+    def pair(self, p_i, volume_i, p_j, volume_j):
+        return monaghan_pressure_term(p_i, volume_i, p_j, volume_j)
 
 
-@ti.func
-def density_diffusion(delta, h, c0, rho_i, rho_j, hydrostatic_jump, volume_j, f):
-    """delta-SPH diffusion ``2 delta h c0 (rho_j - rho_i - drho^H_ji) (r_ji . grad_i W_ij)
-    V_j / |r_ij|^2`` (Molteni & Colagrossi 2009) with the hydrostatic part of the
-    difference removed (Fourtakas et al. 2019): ``drho^H_ji`` is the Tait density
-    jump of ``i``'s phase over ``z_i - z_j`` under hydrostatic pressure, from the
-    caller (its linearisation ``rho0 g dz / c0^2`` is 3 % off at the bed when
-    c0 = 10 v_max). With ``grad_i W_ij = F r_ij`` the geometric factor
-    ``r_ji . grad_i W_ij / |r_ij|^2`` is ``-F`` (``f``, m-4); kg m-3 s-1."""
-    return -2.0 * delta * h * c0 * (rho_j - rho_i - hydrostatic_jump) * f * volume_j
+@ti.data_oriented
+class MultiphasePressure:
+    """The multiphase pressure pair term, :func:`multiphase_pressure_term`."""
+
+    @ti.func
+    def pair(self, p_i, volume_i, p_j, volume_j):
+        return multiphase_pressure_term(p_i, volume_i, p_j, volume_j)
 
 
-MAX_SHIFT = 0.1
-"""Largest particle shift per step, in particle spacings *(choice)*."""
+PRESSURE_FORMS = {"monaghan": MonaghanPressure, "multiphase": MultiphasePressure}
+"""Pressure pair terms by ``SchemeConfig.pressure_gradient``."""
 
 
-@ti.func
-def particle_shift(coefficient, h, speed, dt, concentration_gradient, max_shift):
-    """Fickian shift ``dr = -A h |v| dt grad C`` (Lind et al. 2012), ``grad C = sum_j
-    V_j grad W_ij`` over fluid and walls, capped at ``max_shift``; m."""
-    shift = -coefficient * h * speed * dt * concentration_gradient
-    length = shift.norm()
-    if length > max_shift:
-        shift *= max_shift / length
-    return shift
+@ti.data_oriented
+class MomentumPressure:
+    """The pressure the momentum pair sums see, and the body force that goes with it.
+
+    ``seen(p, z) = p + p_b`` and, with the hydrostatic split, less the light fluid's
+    hydrostatic pressure ``rho1 g (H - z)``; the body force is then
+    ``-g (1 - rho1/rho_i)`` instead of ``-g``: the momentum equation rewritten, not
+    approximated (``-grad p / rho - g = -grad(p - p1) / rho - g (1 - rho1 / rho)``).
+    """
+
+    def __init__(
+        self,
+        background_pressure: float,
+        split: bool,
+        split_density: float,
+        split_top: float,
+        gravity: float,
+    ) -> None:
+        self.background_pressure = background_pressure
+        self.split = split
+        self.split_density = split_density
+        self.split_top = split_top
+        self.gravity = gravity
+
+    @ti.func
+    def seen(self, p, z):
+        """The pressure ``p`` (Pa) of a particle at height ``z`` (m) as the pair sums see it."""
+        value = p + self.background_pressure
+        if ti.static(self.split):
+            value -= self.split_density * self.gravity * (self.split_top - z)
+        return value
+
+    @ti.func
+    def body_acceleration(self, rho_i):
+        """Gravity on a particle of density ``rho_i``, m s-2 (``-g z^``, or its split form)."""
+        acc = ti.Vector([0.0, -self.gravity])
+        if ti.static(self.split):
+            acc.y += self.gravity * self.split_density / rho_i
+        return acc
 
 
-@ti.func
-def shepard_weights(mass_j, rho_j, w):
-    """Shepard numerator and denominator terms ``rho_j W V_j = m_j W``, ``W V_j``."""
-    return mass_j * w, mass_j / rho_j * w
+@ti.data_oriented
+class ArtificialViscosity:
+    """Monaghan's artificial viscosity with coefficient ``alpha`` (and, if ``relative``,
+    the relative velocity in the signal speed)."""
+
+    def __init__(self, alpha: float, relative: bool) -> None:
+        self.alpha = alpha
+        self.relative = relative
+
+    @ti.func
+    def signal_speed(self, c_i, c_j, v_ij, r_ij, r):
+        """``v_sig`` of a pair (:func:`signal_velocity`), m s-1."""
+        return signal_velocity(c_i, c_j, v_ij, r_ij, r, self.relative)
+
+    @ti.func
+    def pair(self, signal_speed, v_ij, r_ij, r, rho_mean):
+        """``Pi_ij`` (:func:`artificial_viscosity`)."""
+        return artificial_viscosity(self.alpha, signal_speed, v_ij, r_ij, r, rho_mean)
+
+
+@ti.data_oriented
+class TensileCorrection:
+    """Monaghan's (2000) tensile-instability correction where pressures are negative;
+    ``active = False`` leaves it out of the force pass."""
+
+    def __init__(self, active: bool, coefficient: float, exponent: int, spacing: float) -> None:
+        self.active = active
+        self.coefficient = coefficient
+        self.exponent = exponent
+        self.spacing = spacing
+
+    @ti.func
+    def particle_coefficient(self, p, rho):
+        """``R_k`` of a particle (:func:`tensile_coefficient`)."""
+        return tensile_coefficient(p, rho, self.coefficient)
+
+    @ti.func
+    def pair(self, r_i, r_j, w, inv_h):
+        """The pair term ``(R_i + R_j) (W_ij / W(dp))^n`` for the pair's ``W`` and ``1/h``."""
+        w_dp, _ = wendland_c2_pair(self.spacing, inv_h)
+        return tensile_term(r_i, r_j, w / w_dp, self.exponent)

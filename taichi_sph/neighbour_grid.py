@@ -1,7 +1,9 @@
 """Neighbour search (SCHEME.md: no O(N^2) search): a cell grid and neighbour lists.
 
-:class:`NeighbourGrid` sorts particles into cells ``cell_width`` wide and
-``row_height`` tall, numbered row by row, so the cells of one row between two
+:class:`GridGeometry` divides a box into cells ``cell_width`` wide and
+``row_height`` tall, numbered row by row; every grid of a run (the fluid's and each
+wall model's) shares one geometry, so one loop over rows serves them all.
+:class:`NeighbourGrid` sorts particles into those cells, so the cells of one row between two
 columns are one contiguous slot range. After :meth:`NeighbourGrid.sort`,
 ``order[k]`` is the previous index of the particle that belongs in slot ``k``;
 once the owner has reordered its arrays with it, the particles of cell ``c`` are
@@ -17,12 +19,16 @@ within a radius a little wider than the pair supports: the pair passes then
 loop over a short list instead of walking the grid, which on the CPU is where
 their time went (mispredicted branches on candidates outside the support).
 
+:class:`FluidNeighbourhood` owns the fluid's grid and lists: when to re-sort, how far
+the particles have drifted since, and the widest smoothing length.
+
 The placement loop is serial, so the order within a cell (and every
 neighbour sum) is the same on every run, whatever the thread count.
 """
 
 import math
 
+import numpy as np
 import taichi as ti
 
 PAIR_LOOP_BLOCK = 256
@@ -32,9 +38,25 @@ cores the force pass's 90th-percentile time fell from 3.4-4.8 ms to 2.6-3.1 ms,
 its median from 2.55 to 2.5 ms)."""
 
 
+ROWS_PER_SUPPORT = 1
+COLUMNS_PER_SUPPORT = 2
+"""Neighbour cells are as tall as the support ``2 h0`` and half as wide (measured
+at 500 x 50: finer rows were slower, despite fewer candidates)."""
+LIST_SKIN = 0.1
+"""Neighbour lists reach this many particle spacings beyond the widest pair support
+on each side; they are rebuilt (and the particles re-sorted) once particles may have
+moved that far. A wider skin rebuilds less often but sums more pairs that fall
+outside their support (which add exactly zero)."""
+LIST_ROOM = 2.0
+"""Room in each neighbour list, as a multiple of the particles a uniform lattice puts
+within the list radius at the largest allowed smoothing length."""
+SEARCH_MARGIN = 1.0e-4
+"""Relative widening of the neighbour search radius, against round-off in cell indices."""
+
+
 @ti.data_oriented
-class NeighbourGrid:
-    """Cell lists over the box ``origin .. origin + extent`` (m)."""
+class GridGeometry:
+    """Cells over the box ``origin .. origin + extent`` (m), numbered row by row."""
 
     def __init__(
         self,
@@ -42,41 +64,46 @@ class NeighbourGrid:
         extent: tuple[float, float],
         cell_width: float,
         row_height: float,
-        capacity: int,
     ) -> None:
         self.origin_x, self.origin_z = float(origin[0]), float(origin[1])
         self.cell_width, self.row_height = float(cell_width), float(row_height)
         self.nx = max(1, math.ceil(extent[0] / cell_width))
         self.nz = max(1, math.ceil(extent[1] / row_height))
         self.n_cells = self.nx * self.nz
-        self.cell_start = ti.field(ti.i32, self.n_cells + 1)
-        self.cell_fill = ti.field(ti.i32, self.n_cells)
-        self.cell_of = ti.field(ti.i32, max(capacity, 1))
-        self.order = ti.field(ti.i32, max(capacity, 1))
-        self.drift = ti.field(float, ())
-        """Farthest any particle may have moved since the last sort, m (zeroed by
-        :meth:`sort`, raised by whoever moves the particles): a query that must find
-        everything within ``r`` of its point asks for ``r + drift``."""
+
+    @classmethod
+    def around(cls, points: np.ndarray, margin: float, smoothing_length: float) -> "GridGeometry":
+        """Cells sized for the support ``2 h`` (:data:`COLUMNS_PER_SUPPORT`,
+        :data:`ROWS_PER_SUPPORT`) over the box holding ``points`` (m, shape (n, 2))
+        widened by ``margin`` (m) on every side."""
+        low = points.min(axis=0) - margin
+        high = points.max(axis=0) + margin
+        support = 2.0 * smoothing_length
+        return cls(
+            tuple(low), tuple(high - low), support / COLUMNS_PER_SUPPORT, support / ROWS_PER_SUPPORT
+        )
 
     @ti.func
-    def _column(self, x):
+    def column(self, x):
+        """Column of the cell holding horizontal position ``x`` (clamped to the grid)."""
         c = ti.floor((x - self.origin_x) / self.cell_width, ti.i32)
         return ti.math.clamp(c, 0, self.nx - 1)
 
     @ti.func
-    def _row(self, z):
+    def row(self, z):
+        """Row of the cell holding height ``z`` (clamped to the grid)."""
         c = ti.floor((z - self.origin_z) / self.row_height, ti.i32)
         return ti.math.clamp(c, 0, self.nz - 1)
 
     @ti.func
     def rows_within(self, x, radius):
-        """First and last row (inclusive) holding particles within ``radius`` of ``x``."""
-        return self._row(x.y - radius), self._row(x.y + radius)
+        """First and last row (inclusive) holding points within ``radius`` of ``x``."""
+        return self.row(x.y - radius), self.row(x.y + radius)
 
     @ti.func
-    def slots_within(self, x, radius, row):
-        """Slots ``(first, end)`` of the cells of ``row`` that can hold a particle
-        within ``radius`` of ``x`` (the row's columns within the circle's half-chord)."""
+    def columns_within(self, x, radius, row):
+        """First and last column (inclusive) of ``row`` that can hold a point within
+        ``radius`` of ``x`` (the columns within the circle's half-chord)."""
         below = self.origin_z + row * self.row_height - x.y
         above = x.y - (self.origin_z + (row + 1) * self.row_height)
         gap = 0.0
@@ -85,8 +112,37 @@ class NeighbourGrid:
         if row < self.nz - 1:
             gap = ti.max(gap, above)
         reach = ti.sqrt(ti.max(radius * radius - gap * gap, 0.0))
-        lo, hi = self._column(x.x - reach), self._column(x.x + reach)
-        return self.cell_start[row * self.nx + lo], self.cell_start[row * self.nx + hi + 1]
+        return self.column(x.x - reach), self.column(x.x + reach)
+
+
+@ti.data_oriented
+class NeighbourGrid:
+    """Cell lists of up to ``capacity`` particles over the cells of ``geometry``."""
+
+    def __init__(self, geometry: GridGeometry, capacity: int) -> None:
+        self.geometry = geometry
+        n_cells = geometry.n_cells
+        self.cell_start = ti.field(ti.i32, n_cells + 1)
+        self.cell_fill = ti.field(ti.i32, n_cells)
+        self.cell_of = ti.field(ti.i32, max(capacity, 1))
+        self.order = ti.field(ti.i32, max(capacity, 1))
+        self.drift = ti.field(float, ())
+        """Farthest any particle may have moved since the last sort, m (zeroed by
+        :meth:`sort`, raised by whoever moves the particles): a query that must find
+        everything within ``r`` of its point asks for ``r + drift``."""
+
+    @ti.func
+    def rows_within(self, x, radius):
+        """First and last row (inclusive) holding particles within ``radius`` of ``x``."""
+        return self.geometry.rows_within(x, radius)
+
+    @ti.func
+    def slots_within(self, x, radius, row):
+        """Slots ``(first, end)`` of the cells of ``row`` that can hold a particle
+        within ``radius`` of ``x`` (the row's columns within the circle's half-chord)."""
+        lo, hi = self.geometry.columns_within(x, radius, row)
+        nx = self.geometry.nx
+        return self.cell_start[row * nx + lo], self.cell_start[row * nx + hi + 1]
 
     @ti.kernel
     def sort(self, position: ti.template(), n: ti.i32):
@@ -95,12 +151,14 @@ class NeighbourGrid:
         for c in self.cell_fill:
             self.cell_fill[c] = 0
         for i in range(n):
-            cell = self._row(position[i].y) * self.nx + self._column(position[i].x)
+            cell = self.geometry.row(position[i].y) * self.geometry.nx + self.geometry.column(
+                position[i].x
+            )
             self.cell_of[i] = cell
             ti.atomic_add(self.cell_fill[cell], 1)
         self.cell_start[0] = 0
         ti.loop_config(serialize=True)
-        for c in range(self.n_cells):
+        for c in range(self.geometry.n_cells):
             self.cell_start[c + 1] = self.cell_start[c] + self.cell_fill[c]
         for c in self.cell_fill:
             self.cell_fill[c] = 0
@@ -172,3 +230,112 @@ class NeighbourList:
         for i in range(self.n):
             if self.count[i] == self.most[None]:
                 ti.atomic_min(self.fullest[None], i)
+
+
+@ti.data_oriented
+class FluidNeighbourhood:
+    """The fluid particles' grid and neighbour lists, how far the particles have moved
+    since the last sort (``grid.drift``) and the widest smoothing length (``widest_h``),
+    which together say when the lists must be rebuilt."""
+
+    def __init__(
+        self,
+        fluid,
+        geometry: GridGeometry,
+        particle_spacing: float,
+        smoothing_length: float,
+        max_smoothing_length: float,
+        real: type,
+    ) -> None:
+        self.fluid = fluid
+        self.geometry = geometry
+        self.grid = NeighbourGrid(geometry, fluid.n)
+        self.smoothing_length = smoothing_length
+        self.skin = LIST_SKIN * particle_spacing
+        self.list_radius = 0.0
+        """Radius of the neighbour lists at their last build, m."""
+        widest = 2.0 * (max_smoothing_length + self.skin) / particle_spacing
+        self.lists = NeighbourList(fluid.n, math.ceil(LIST_ROOM * math.pi * widest**2))
+        self.widest_h = ti.field(real, ())
+        """Largest smoothing length of any particle (at least ``h0``), m."""
+
+    @ti.func
+    def support_radius(self):
+        """Every pair support ``2 h_ij`` (``h_ij`` at most the widest ``h``) plus a
+        round-off margin, m: the reach around a particle's current position."""
+        return 2.0 * (1.0 + SEARCH_MARGIN) * self.widest_h[None]
+
+    @ti.func
+    def search_radius(self):
+        """:meth:`support_radius` plus the farthest any particle moved since the sort, m:
+        the reach of a grid query for the fluid particles near a point."""
+        return self.support_radius() + self.grid.drift[None]
+
+    @ti.func
+    def restart_widest(self):
+        """Start a new maximum of the smoothing lengths, from ``h0``."""
+        self.widest_h[None] = self.smoothing_length
+
+    @ti.func
+    def widen(self, h):
+        """Note a particle's smoothing length ``h`` (m) in the maximum."""
+        ti.atomic_max(self.widest_h[None], h)
+
+    @ti.func
+    def displace(self, i, shift):
+        """Move particle ``i`` by ``shift`` (m), and track how far any particle may be
+        from where the sort saw it."""
+        self.fluid.position[i] += shift
+        moved = self.fluid.displacement[i] + shift.norm()
+        self.fluid.displacement[i] = moved
+        ti.atomic_max(self.grid.drift[None], moved)
+
+    @property
+    def widest_smoothing_length(self) -> float:
+        """The widest smoothing length now, m."""
+        return float(self.widest_h[None])
+
+    def needs_sort(self) -> bool:
+        """True once a pair within its support might be missing from the lists: when the
+        widest support plus twice the drift since the sort outgrow the list radius (two
+        particles may each have moved by the drift)."""
+        support = 2.0 * (1.0 + SEARCH_MARGIN) * self.widest_h[None]
+        return support + 2.0 * self.grid.drift[None] > self.list_radius
+
+    def sort(self) -> None:
+        """Sort the particles into their cells (reordering every carried field) and list
+        every particle's neighbours within the widest support plus the skin."""
+        self.grid.sort(self.fluid.position, self.fluid.n)
+        self.fluid.reorder(self.grid.order)
+        self.fluid.clear_displacement()
+        self.list_radius = 2.0 * ((1.0 + SEARCH_MARGIN) * self.widest_h[None] + self.skin)
+        self.lists.build(self.grid, self.fluid.position, self.list_radius)
+
+    def longest_list(self) -> int:
+        """Entries of the longest list at the last build (beyond the room: cut short)."""
+        return int(self.lists.most[None])
+
+    def counts_by_particle(self) -> np.ndarray:
+        """Neighbours listed for each particle, in initial particle order."""
+        counts = np.zeros(self.fluid.n, dtype=np.int64)
+        counts[self.fluid.particle_id.to_numpy()] = self.lists.count.to_numpy()
+        return counts
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Cell starts, list positions and the search scalars (checkpoint keys
+        ``cell_start``, ``list_position``, ``search``)."""
+        return {
+            "cell_start": self.grid.cell_start.to_numpy(),
+            "list_position": self.lists.position.to_numpy(),
+            "search": np.array(
+                [self.widest_h[None], self.grid.drift[None], self.list_radius], dtype=np.float64
+            ),
+        }
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`state`: the very lists that were in use are rebuilt."""
+        self.grid.cell_start.from_numpy(state["cell_start"])
+        widest, drift, self.list_radius = (float(v) for v in state["search"])
+        self.widest_h[None], self.grid.drift[None] = widest, drift
+        self.lists.position.from_numpy(state["list_position"])
+        self.lists.rebuild(self.grid, self.list_radius)

@@ -3,24 +3,29 @@
 import numpy as np
 import taichi as ti
 
+CHECKPOINT_KEYS = {"advection_velocity": "transport_velocity"}
+"""Checkpoint keys of the carried fields whose names changed since version 0.3.1 (the
+keys did not, so that its checkpoints resume)."""
+
 
 @ti.data_oriented
 class FluidParticles:
     """Fluid particles of both phases. Rest density and mass are per particle.
 
     Fields (SI units): ``position``, ``velocity`` (m, m s-1),
-    ``transport_velocity`` (the XSPH-corrected velocity that moves particles,
-    m s-1), ``acceleration`` (m s-2), ``density``, ``rest_density`` (kg m-3),
+    ``advection_velocity`` (``v + eps xi``, the XSPH-corrected velocity that moves
+    particles, m s-1), ``xsph_sum`` (the XSPH sum ``xi``, m s-1),
+    ``acceleration`` (m s-2), ``density``, ``rest_density`` (kg m-3),
     ``density_rate`` (kg m-3 s-1), ``pressure`` (Pa), ``sound_speed`` (m s-1),
     ``specific_volume`` (``1/density``, m3 kg-1), ``tensile_stress`` (the tensile
-    correction's ``R_k``, m2 s-2 kg-1 m3, zero where ``p >= 0``),
-    ``smoothing_length`` (m), ``mass`` (kg m-1), ``phase`` (:class:`Phase`),
+    correction's ``R_k = 0.01 |p_k| / rho_k^2``, m5 kg-1 s-2, zero where ``p >= 0``),
+    ``smoothing_length`` (m), ``mass`` (kg m-1), ``phase`` (:class:`ParticleKind`),
     ``concentration_gradient`` (``sum_j V_j grad W_ij``, m-1, for particle shifting),
     ``displacement`` (path length since the last neighbour sort, m),
     ``particle_id`` (index in the initial layout; stable across reordering).
     """
 
-    VECTORS = ("position", "velocity", "transport_velocity", "acceleration")
+    VECTORS = ("position", "velocity", "advection_velocity", "acceleration")
     SCALARS = (
         "density",
         "rest_density",
@@ -30,7 +35,7 @@ class FluidParticles:
         "displacement",
     )
     DERIVED = ("pressure", "sound_speed", "specific_volume", "tensile_stress")
-    DERIVED_VECTORS = ("concentration_gradient",)
+    DERIVED_VECTORS = ("xsph_sum", "concentration_gradient")
 
     def __init__(self, n: int, real: type) -> None:
         self.n = n
@@ -58,6 +63,24 @@ class FluidParticles:
         """The fields that carry state from step to step, by name."""
         names = self.VECTORS + self.SCALARS + ("phase", "particle_id")
         return dict(zip(names, self._carried, strict=True))
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The carried fields in slot order, by checkpoint key (:data:`CHECKPOINT_KEYS`)."""
+        return {
+            CHECKPOINT_KEYS.get(name, name): field.to_numpy()
+            for name, field in self.carried_fields().items()
+        }
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`state`."""
+        for name, field in self.carried_fields().items():
+            field.from_numpy(state[CHECKPOINT_KEYS.get(name, name)])
+
+    @ti.kernel
+    def clear_displacement(self):
+        """Zero every particle's path length since the sort."""
+        for i in range(self.n):
+            self.displacement[i] = 0.0
 
     def reorder(self, order) -> None:
         """Permute every carried field so that slot ``k`` holds particle ``order[k]``."""
@@ -93,8 +116,8 @@ class FluidParticles:
 
 
 @ti.data_oriented
-class BoundaryParticles:
-    """Fixed wall particles (positions only; no density or pressure)."""
+class FixedParticles:
+    """Fixed wall particles: positions only (m), the first ``n`` of ``capacity`` active."""
 
     def __init__(self, capacity: int, real: type) -> None:
         self.capacity = capacity
@@ -104,9 +127,9 @@ class BoundaryParticles:
         self._position_scratch = ti.Vector.field(2, real, max(capacity, 1))
 
     def load(self, position: np.ndarray) -> None:
-        """Replace the active boundary particles by ``position`` (m, shape (n, 2))."""
+        """Replace the active particles by ``position`` (m, shape (n, 2))."""
         if len(position) > self.capacity:
-            raise ValueError("more boundary particles than allocated")
+            raise ValueError("more wall particles than allocated")
         self.n = len(position)
         padded = np.zeros((max(self.capacity, 1), 2))
         padded[: self.n] = position
@@ -119,21 +142,3 @@ class BoundaryParticles:
             self._position_scratch[k] = self.position[order[k]]
         for k in range(n):
             self.position[k] = self._position_scratch[k]
-
-
-@ti.data_oriented
-class WallParticles:
-    """Fixed dummy wall particles: positions (m) and the pressure extrapolated
-    onto them from the fluid (Pa), sorted by cell once at load."""
-
-    def __init__(self, n: int, real: type) -> None:
-        self.n = n
-        self._dtype = np.float64 if real == ti.f64 else np.float32
-        self.position = ti.Vector.field(2, real, max(n, 1))
-        self.pressure = ti.field(real, max(n, 1))
-
-    def load(self, position: np.ndarray, order: np.ndarray) -> None:
-        """Store ``position[order]`` (m, shape (n, 2)); ``order`` sorts them by cell."""
-        padded = np.zeros((max(self.n, 1), 2))
-        padded[: self.n] = position[order]
-        self.position.from_numpy(padded.astype(self._dtype))

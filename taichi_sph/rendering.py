@@ -16,8 +16,14 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 from .config import ConfigError  # noqa: E402
 from .figures import require  # noqa: E402
+from .particle_kinds import ParticleKind  # noqa: E402
+from .theory import BENJAMIN_MAX_DISSIPATION_DEPTH  # noqa: E402
 
-PHASE_COLOURS = {0: "#4a90d9", 1: "#c0392b", 2: "#7f7f7f"}
+PHASE_COLOURS = {
+    ParticleKind.LIGHT: "#4a90d9",
+    ParticleKind.DENSE: "#c0392b",
+    ParticleKind.BOUNDARY: "#7f7f7f",
+}
 """Light fluid blue, dense fluid red, boundary grey."""
 COLOUR_FIELDS = {
     "phase": ("particle_phase", None, None),
@@ -25,8 +31,6 @@ COLOUR_FIELDS = {
     "speed": ("particle_speed", "speed", "m s-1"),
     "density": ("particle_density", "density", "kg m-3"),
 }
-BENJAMIN_DEPTH = 0.347
-"""Benjamin's (1968) maximum-dissipation current depth, as a fraction of the lock depth."""
 FIGURE_WIDTH = 12.0
 """Inches; the tank is drawn at equal aspect across this width."""
 
@@ -66,14 +70,21 @@ def snapshot_figure(ds: xr.Dataset, t_star: float, colour: str = "phase") -> plt
     ax.set_aspect("equal")
     points_per_metre = 72.0 * FIGURE_WIDTH * 0.9 / (1.04 * length)
     size = (0.9 * dp * points_per_metre) ** 2
-    boundary = phase == 2
-    ax.scatter(x[boundary], z[boundary], s=size / 9, c=PHASE_COLOURS[2], linewidths=0)
+    boundary = phase == ParticleKind.BOUNDARY
+    ax.scatter(
+        x[boundary], z[boundary], s=size / 9, c=PHASE_COLOURS[ParticleKind.BOUNDARY], linewidths=0
+    )
     fluid = ~boundary
     if colour == "phase":
-        for kind, name in ((0, "light"), (1, "dense")):
+        for kind in (ParticleKind.LIGHT, ParticleKind.DENSE):
             chosen = phase == kind
             ax.scatter(
-                x[chosen], z[chosen], s=size, c=PHASE_COLOURS[kind], linewidths=0, label=name
+                x[chosen],
+                z[chosen],
+                s=size,
+                c=PHASE_COLOURS[kind],
+                linewidths=0,
+                label=kind.name.lower(),
             )
         ax.legend(loc="upper right", fontsize=8, markerscale=2, framealpha=0.8)
     else:
@@ -81,7 +92,7 @@ def snapshot_figure(ds: xr.Dataset, t_star: float, colour: str = "phase") -> plt
         dots = ax.scatter(x[fluid], z[fluid], s=size, c=values, cmap="viridis", linewidths=0)
         fig.colorbar(dots, ax=ax, label=f"{label} ({units})", shrink=0.8)
     lock = float(ds.attrs.get("lock_depth", depth))
-    for fraction, style in ((0.5, "--"), (BENJAMIN_DEPTH, ":")):
+    for fraction, style in ((0.5, "--"), (BENJAMIN_MAX_DISSIPATION_DEPTH, ":")):
         ax.axhline(fraction * lock, color="k", lw=0.8, ls=style, alpha=0.7)
         ax.text(0.005 * length, fraction * lock, f" {fraction:g} D", va="bottom", fontsize=7)
     ax.set_xlabel("x (m)")

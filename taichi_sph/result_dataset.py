@@ -16,6 +16,7 @@ import xarray as xr
 from . import __version__
 from .config import SimulationConfig
 from .diagnostics import DEPTH_COMMENT, FRONT_COMMENT, SPEED_COMMENT
+from .particle_kinds import FLAG_MEANINGS, FLAG_VALUES
 
 VARIABLES: dict[str, dict[str, str]] = {
     "t_star": {"long_name": "dimensionless time t sqrt(g'/H)", "units": "1"},
@@ -93,8 +94,8 @@ VARIABLES: dict[str, dict[str, str]] = {
     "particle_phase": {
         "long_name": "particle kind",
         "units": "1",
-        "flag_values": "0 1 2",
-        "flag_meanings": "light dense boundary",
+        "flag_values": FLAG_VALUES,
+        "flag_meanings": FLAG_MEANINGS,
     },
     "particle_pressure": {"long_name": "particle pressure", "units": "Pa"},
     "particle_speed": {"long_name": "particle speed", "units": "m s-1"},

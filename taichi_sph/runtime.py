@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import taichi as ti
 
-from .config import RuntimeConfig
+from .config import ArchUnavailable, RuntimeConfig
 
 _ARCHES = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
 _active: RuntimeConfig | None = None
@@ -39,7 +39,7 @@ def init(runtime: RuntimeConfig) -> None:
     ti.init(**options)
     if runtime.arch != "cpu" and ti.lang.impl.current_cfg().arch == ti.cpu:
         _active = None
-        raise RuntimeError(f"arch {runtime.arch!r} is not available on this machine")
+        raise ArchUnavailable(f"arch {runtime.arch!r} is not available on this machine")
     _active = runtime
 
 

@@ -15,12 +15,14 @@ import numpy as np
 import xarray as xr
 
 from . import diagnostics as diag
+from .cases import case_of
 from .checkpoint import Checkpoint, Checkpointer, CheckpointPolicy, check_resumable
-from .config import ConfigError, SimulationConfig
-from .initial_conditions import Phase
+from .config import SimulationConfig
+from .health import SimulationError
 from .interruption import INTERRUPTED, Interrupted, StopRequest
 from .result_dataset import RunRecord, build_run_dataset, config_attributes
-from .solver import SimulationError, Snapshot, Solver
+from .snapshot import Snapshot, particle_arrays
+from .solver import Solver
 
 ProgressCallback = Callable[[str, float, float, int], None]
 """``progress(stage, done, total, steps)``: stage ``"settling"`` counts steps,
@@ -58,20 +60,10 @@ def geometry_of(config: SimulationConfig) -> diag.Geometry:
     return diag.Geometry(
         tank_length=case.tank_length,
         tank_depth=case.tank_depth,
-        lock_depth=case.lock_depth if case.name == "lock-exchange" else case.tank_depth,
+        lock_depth=case_of(case).lock_depth,
         particle_spacing=case.particle_spacing,
         gravity=case.gravity,
     )
-
-
-def initial_interface(config: SimulationConfig) -> float:
-    """Height of the initial flat interface tracked by the mixing diagnostics, m."""
-    case = config.case
-    if case.name == "static":
-        return (case.nz // 2) * case.particle_spacing
-    if case.name == "lock-exchange":
-        return case.lock_depth
-    return case.nz * case.particle_spacing
 
 
 def record_output(
@@ -83,8 +75,7 @@ def record_output(
 ) -> None:
     """Append the diagnostics of one snapshot to ``record``."""
     geometry = geometry_of(config)
-    volume = snap.mass / snap.density
-    dense = snap.phase == Phase.DENSE
+    volume, dense = snap.volume, snap.dense
     fronts, depths = diag.fronts_and_depths(snap.x, volume, dense, geometry)
     pressure, fraction = diag.cell_fields(
         snap.x, snap.z, volume, dense, snap.pressure, x_edges, z_edges
@@ -104,32 +95,10 @@ def record_output(
     )
     columns = diag.interface_columns(geometry.tank_length, geometry.particle_spacing)
     rms, crossed = diag.interface_departure(
-        snap.x, snap.z, volume, dense, initial_interface(config), columns
+        snap.x, snap.z, volume, dense, case_of(config.case).initial_interface, columns
     )
     record.interface_rms_departure.append(rms)
     record.crossed_fraction.append(crossed)
-
-
-def particle_arrays(snap: Snapshot) -> dict[str, np.ndarray]:
-    """Fluid then boundary particles, as stored in ``particle_*`` variables."""
-    n_b = len(snap.boundary_x)
-    return {
-        "particle_x": np.concatenate([snap.x, snap.boundary_x]),
-        "particle_z": np.concatenate([snap.z, snap.boundary_z]),
-        "particle_phase": np.concatenate([snap.phase, np.full(n_b, Phase.BOUNDARY)]).astype(
-            np.int8
-        ),
-        "particle_pressure": np.concatenate([snap.pressure, np.full(n_b, np.nan)]),
-        "particle_speed": np.concatenate([np.hypot(snap.u, snap.w), np.zeros(n_b)]),
-        "particle_density": np.concatenate([snap.density, np.full(n_b, np.nan)]),
-    }
-
-
-def time_scale_of(config: SimulationConfig) -> float:
-    """Seconds per unit t*; the tank case (one fluid) uses ``sqrt(H/g)``."""
-    if config.case.name == "tank":
-        return float(np.sqrt(config.case.tank_depth / config.case.gravity))
-    return config.case.time_scale
 
 
 def run(
@@ -152,12 +121,7 @@ def run(
     A checkpoint that cannot be written raises ``OSError``.
     """
     case = config.case
-    if case.name != "tank" and case.density_light >= case.density_heavy:
-        raise ConfigError(
-            f"density_light ({case.density_light}) must be below density_heavy "
-            f"({case.density_heavy}) for a two-fluid case"
-        )
-    time_scale = time_scale_of(config)
+    case_of(case).check_densities()
     x_edges, z_edges = diag.profile_edges(
         case.tank_length, case.tank_depth, config.output.profile_bin
     )
@@ -174,6 +138,8 @@ def run(
             snapshot_t_star=sorted(snapshot_times),
         )
     solver = Solver(config)
+    parameters = solver.parameters
+    time_scale = parameters.time_scale
     if resume is not None:
         solver.restore_state(resume.solver_state)
     duties = Checkpointer(
@@ -212,13 +178,13 @@ def run(
     fronts = np.asarray(record.front_position).reshape(-1, 2)
     speeds = np.array([diag.front_speed(times, fronts[:, k], case.tank_depth) for k in range(2)])
     wall = duties.wall_seconds
-    reduced_gravity = case.reduced_gravity if case.name != "tank" else case.gravity
+    reduced_gravity = parameters.reduced_gravity
     derived = {
-        "smoothing_length": solver.initial_smoothing_length,
-        "alpha": solver.alpha,
-        "reference_pressure": solver.reference_pressure,
-        "sound_speed": config.scheme.sound_speed_factor * case.max_speed,
-        "boundary_stiffness": solver.boundary_stiffness,
+        "smoothing_length": parameters.smoothing_length,
+        "alpha": parameters.alpha,
+        "reference_pressure": parameters.reference_pressure,
+        "sound_speed": parameters.sound_speed,
+        "boundary_stiffness": parameters.boundary_stiffness,
         "reduced_gravity": reduced_gravity,
         "time_scale": time_scale,
         "fluid_particles": solver.n_fluid,

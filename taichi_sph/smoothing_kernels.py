@@ -83,6 +83,10 @@ def boundary_quintic_np(q: np.ndarray, w0: float) -> np.ndarray:
     return w0 * (1.0 + 2.5 * q + 2.0 * q * q) * b**5
 
 
+BOUNDARY_W0 = {"unit-integral": QUINTIC_1D_UNIT_INTEGRAL, "unnormalised": 1.0}
+"""``w0`` by ``SchemeConfig.boundary_kernel_normalisation``."""
+
+
 def boundary_w0(normalisation: str) -> float:
-    """``w0`` for a ``SchemeConfig.boundary_kernel_normalisation`` value."""
-    return QUINTIC_1D_UNIT_INTEGRAL if normalisation == "unit-integral" else 1.0
+    """``w0`` for a ``SchemeConfig.boundary_kernel_normalisation`` value (KeyError if unknown)."""
+    return BOUNDARY_W0[normalisation]

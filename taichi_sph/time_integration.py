@@ -1,8 +1,24 @@
-"""Pointwise updates of the Kajtar & Monaghan (2008) midpoint scheme (SCHEME.md 2,
-"Time integration") and the Courant time step. ``dt`` in s."""
+"""Time integration (SCHEME.md 2, "Time integration"): the Kajtar & Monaghan (2008)
+midpoint scheme's pointwise updates, the stable time step, and
+:class:`MidpointIntegrator`, which owns the order of one step. ``dt`` in s.
+
+One step, with ``v^`` the XSPH-corrected (advection) velocity::
+
+    x   += dt/2 v^n                ; rho += dt/2 D^n ; h *= 1 - dt/4 D^n/rho^n
+    F    = forces(x^{n+1/2}, rho^{n+1/2}, v^n)           (neighbour pass 1)
+    v   += dt F                    ; x += dt/2 v^{n+1}
+    D, xi = density rate and XSPH at (x, v^{n+1})         (neighbour pass 2)
+    x   += dt/2 eps xi             ; rho += dt/2 D^{n+1} ; h /= 1 + dt/4 D^{n+1}/rho^{n+1}
+
+*(choice)* Viscosity at the half step uses ``v^n``, the only velocity defined
+there; the XSPH shift ``dt/2 eps xi`` of the second half drift is applied after
+pass 2, so ``D^{n+1}`` is evaluated before that small shift.
+"""
 
 import math
+from typing import Protocol
 
+import numpy as np
 import taichi as ti
 
 
@@ -40,3 +56,142 @@ def settling_damping(step: int, settle_steps: int, initial: float) -> float:
     if settle_steps <= 0:
         return 0.0
     return initial * 0.5 * (1.0 + math.cos(math.pi * step / settle_steps))
+
+
+@ti.data_oriented
+class StableTimeStep:
+    """``dt = courant_factor * min_i h_i / (2 c_i)`` and, with a ``force_factor``, at
+    most ``force_factor * min_i sqrt(h_i / |F_i|)``."""
+
+    def __init__(self, courant_factor: float, force_factor: float | None, eos) -> None:
+        self.courant_factor = courant_factor
+        self.force_factor = force_factor or 0.0
+        self.eos = eos
+
+    @ti.func
+    def of_particle(self, fluid: ti.template(), i, h_i, rho_i):
+        """The step particle ``i`` allows with smoothing length ``h_i`` and density
+        ``rho_i``, s."""
+        c_i = self.eos.sound_speed(rho_i, fluid.rest_density[i])
+        dt = self.courant_factor * courant_time_step(h_i, c_i)
+        if ti.static(self.force_factor > 0.0):
+            dt = ti.min(dt, self.force_factor * force_time_step(h_i, fluid.acceleration[i].norm()))
+        return dt
+
+
+class PairPasses(Protocol):
+    """What the integrator asks of the model between its stages."""
+
+    def refresh_neighbours(self) -> None: ...
+
+    def compute_forces(self) -> None: ...
+
+    def compute_density_rate(self) -> None: ...
+
+
+@ti.data_oriented
+class MidpointIntegrator:
+    """The midpoint scheme's stages over the fluid particles, and the time step they
+    leave for the next step (reduced on the device at the end of each step)."""
+
+    def __init__(self, fluid, neighbourhood, terms, real: type) -> None:
+        self.fluid = fluid
+        self.neighbourhood = neighbourhood
+        self.terms = terms
+        self._time_step = ti.field(real, ())
+
+    def start(self, passes: PairPasses) -> None:
+        """Rates, advection velocity and time step of the initial state."""
+        passes.compute_density_rate()
+        self._advection_velocity_from_xsph()
+        self._compute_time_step()
+
+    def step(self, dt: float, damping: float, passes: PairPasses) -> None:
+        """One step of ``dt`` (``damping``: share of the velocity removed)."""
+        self._half_drift(dt)
+        passes.refresh_neighbours()
+        passes.compute_forces()
+        self._kick_and_drift(dt, damping)
+        passes.refresh_neighbours()
+        passes.compute_density_rate()
+        self._finish(dt)
+
+    def time_step(self) -> float:
+        """The step the stability rules allow in the current state, s."""
+        return float(self._time_step[None])
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The next step's ``dt`` (checkpoint key ``time_step``)."""
+        return {"time_step": np.array(self._time_step[None], dtype=np.float64)}
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from :meth:`state`."""
+        self._time_step[None] = float(state["time_step"])
+
+    @ti.kernel
+    def _half_drift(self, dt: float):
+        # x^{n+1/2}, rho^{n+1/2}, h^{n+1/2} and the EOS there; the largest h sets the
+        # neighbour search.
+        self.neighbourhood.restart_widest()
+        for i in range(self.fluid.n):
+            rho, rate = self.fluid.density[i], self.fluid.density_rate[i]
+            h = half_step_smoothing_length(self.fluid.smoothing_length[i], dt, rate, rho)
+            self.fluid.smoothing_length[i] = h
+            self.neighbourhood.widen(h)
+            self.fluid.density[i] = rho + 0.5 * dt * rate
+            self.terms.update_particle(self.fluid, i)
+            self.neighbourhood.displace(i, 0.5 * dt * self.fluid.advection_velocity[i])
+
+    @ti.kernel
+    def _kick_and_drift(self, dt: float, damping: float):
+        # v^{n+1} = v^n + dt F^{n+1/2} (damped while settling); x += dt/2 v^{n+1}.
+        for i in range(self.fluid.n):
+            v = (self.fluid.velocity[i] + dt * self.fluid.acceleration[i]) * (1.0 - damping)
+            self.fluid.velocity[i] = v
+            self.neighbourhood.displace(i, 0.5 * dt * v)
+
+    @ti.kernel
+    def _finish(self, dt: float):
+        # XSPH shift (and particle shifting), rho^{n+1} = rho^{n+1/2} + dt/2 D^{n+1},
+        # h^{n+1}; store v^ = v + eps xi; and the next step's dt from the new state.
+        self._time_step[None] = 1.0e30
+        for i in range(self.fluid.n):
+            xsph = self.terms.xsph.velocity_correction(self.fluid.xsph_sum[i])
+            shift = 0.5 * dt * xsph
+            if ti.static(self.terms.shifting.active):
+                shift += self.terms.shifting.shift(
+                    self.fluid.smoothing_length[i],
+                    self.fluid.velocity[i].norm(),
+                    dt,
+                    self.fluid.concentration_gradient[i],
+                )
+            self.neighbourhood.displace(i, shift)
+            rho_new = self.fluid.density[i] + 0.5 * dt * self.fluid.density_rate[i]
+            self.fluid.density[i] = rho_new
+            h_new = full_step_smoothing_length(
+                self.fluid.smoothing_length[i], dt, self.fluid.density_rate[i], rho_new
+            )
+            self.fluid.smoothing_length[i] = h_new
+            self.neighbourhood.widen(h_new)
+            self.fluid.advection_velocity[i] = self.fluid.velocity[i] + xsph
+            ti.atomic_min(
+                self._time_step[None],
+                self.terms.time_step.of_particle(self.fluid, i, h_new, rho_new),
+            )
+
+    @ti.kernel
+    def _advection_velocity_from_xsph(self):
+        for i in range(self.fluid.n):
+            self.fluid.advection_velocity[i] = self.fluid.velocity[
+                i
+            ] + self.terms.xsph.velocity_correction(self.fluid.xsph_sum[i])
+
+    @ti.kernel
+    def _compute_time_step(self):
+        # dt = min_i of the stable steps (at the start; _finish does it after a step).
+        self._time_step[None] = 1.0e30
+        for i in range(self.fluid.n):
+            dt = self.terms.time_step.of_particle(
+                self.fluid, i, self.fluid.smoothing_length[i], self.fluid.density[i]
+            )
+            ti.atomic_min(self._time_step[None], dt)

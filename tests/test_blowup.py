@@ -11,8 +11,7 @@ from taichi_sph.config import CheckpointConfig
 from taichi_sph.simulation import run
 from taichi_sph.solver import SimulationError, Solver
 
-from .helpers import narrow_tank
-from .helpers_restart import TINY
+from .helpers import TINY, narrow_tank
 
 SLOT = 17
 
@@ -60,7 +59,7 @@ def resort_failure(solver: Solver) -> SimulationError:
     """The error of one short step forced to re-sort the (spoiled) particles: the
     drift is declared larger than any list skin. The solver's state is restored."""
     state = solver.save_state()
-    solver.grid.drift[None] = 1.0
+    solver.neighbourhood.grid.drift[None] = 1.0
     try:
         with pytest.raises(SimulationError) as failure:
             solver.step(1e-5)
@@ -74,7 +73,7 @@ def test_clustered_particles_overflow_the_neighbour_lists_and_are_named(solver):
     # re-sort (forced by declaring that the particles moved) fails and names the
     # particles whose lists overflow: in the pile or next to it.
     state = solver.save_state()
-    room = solver.neighbours.capacity
+    room = solver.neighbourhood.lists.capacity
     piled = state["position"].copy()
     piled[: room + 5] = piled[SLOT] + 1e-5 * np.arange(room + 5)[:, None]
     solver.fluid.position.from_numpy(piled)
@@ -85,13 +84,13 @@ def test_clustered_particles_overflow_the_neighbour_lists_and_are_named(solver):
     slot_of = {int(pid): k for k, pid in enumerate(state["particle_id"])}
     for particle in error.particles:  # the pile, or close enough to list all of it
         distance = np.linalg.norm(piled[slot_of[particle]] - state["position"][SLOT])
-        assert distance < solver.list_radius
+        assert distance < solver.neighbourhood.list_radius
 
 
 def test_a_grown_smoothing_length_is_named_before_the_lists_overflow(solver):
     # A particle whose h doubled (its density fell to a quarter) widens the neighbour
     # lists past their room; the re-sort names the smoothing length, the cause.
-    particle, restore = spoil(solver, "smoothing_length", 2.0 * solver.initial_smoothing_length)
+    particle, restore = spoil(solver, "smoothing_length", 2.0 * solver.parameters.smoothing_length)
     error = resort_failure(solver)
     restore()
     assert error.quantity == "smoothing_length"

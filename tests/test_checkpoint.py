@@ -2,7 +2,6 @@
 never stopped; damaged checkpoints are detected; a full disk harms no earlier file."""
 
 import errno
-import functools
 import pathlib
 
 import numpy as np
@@ -21,14 +20,7 @@ from taichi_sph.checkpoint import (
 from taichi_sph.config import CheckpointConfig, ConfigError
 from taichi_sph.simulation import run
 
-from .helpers_restart import TINY, TINY_STEPS, StopAtStep, assert_same_run
-
-
-@functools.cache
-def uninterrupted():
-    result = run(TINY)
-    assert result.completed and result.steps == TINY_STEPS
-    return result.dataset
+from .helpers import TINY, TINY_STEPS, StopAtStep, assert_same_run
 
 
 def policy(folder: pathlib.Path, every: int = 0) -> CheckpointPolicy:
@@ -40,7 +32,9 @@ def policy(folder: pathlib.Path, every: int = 0) -> CheckpointPolicy:
 @example(step=45)  # settling, just after the Shepard step at 40
 @example(step=60)  # the last settling step: the gate is still in place
 @example(step=100)  # after gate removal, between two output times
-def test_stopped_at_any_step_and_resumed_is_bitwise_identical(tmp_path_factory, step):
+def test_stopped_at_any_step_and_resumed_is_bitwise_identical(
+    tmp_path_factory, tiny_reference, step
+):
     folder = tmp_path_factory.mktemp("ckpt") / "run.nc.checkpoint"
     stopped = run(TINY, checkpoints=policy(folder), stop=StopAtStep(step))
     assert stopped.interrupted and stopped.steps == step
@@ -49,18 +43,18 @@ def test_stopped_at_any_step_and_resumed_is_bitwise_identical(tmp_path_factory, 
     assert checkpoint.step == step
     resumed = run(TINY, checkpoints=policy(folder), resume=checkpoint)
     assert resumed.completed and resumed.steps == TINY_STEPS
-    assert_same_run(resumed.dataset, uninterrupted())
+    assert_same_run(resumed.dataset, tiny_reference)
 
 
-def test_periodic_checkpoints_keep_the_last_two_and_either_resumes(tmp_path):
+def test_periodic_checkpoints_keep_the_last_two_and_either_resumes(tmp_path, tiny_reference):
     folder = tmp_path / "run.nc.checkpoint"
     result = run(TINY, checkpoints=policy(folder, every=25))
     assert result.completed
     assert [p.name for p in step_files(folder)] == ["step-000000075.npz", "step-000000100.npz"]
-    assert_same_run(result.dataset, uninterrupted())
+    assert_same_run(result.dataset, tiny_reference)
     older = read_checkpoint(step_files(folder)[0])
     assert older.record.recorded == 1  # t* = 0 at step 60; t* = 0.1 comes after step 75
-    assert_same_run(run(TINY, resume=older).dataset, uninterrupted())
+    assert_same_run(run(TINY, resume=older).dataset, tiny_reference)
 
 
 def test_truncated_or_corrupt_checkpoints_are_detected_and_skipped(tmp_path):

@@ -32,13 +32,12 @@ BAD_ARGUMENTS = {
 
 
 @pytest.mark.parametrize("label", BAD_ARGUMENTS)
-def test_bad_input_is_one_line_and_exit_2(label, capsys, tmp_path):
+def test_bad_input_is_one_line_and_exit_2(label, one_line_error, tmp_path):
     args = ["run", "lock-exchange", "--quiet"] + BAD_ARGUMENTS[label]
     if "--out" not in args:
         args += ["--out", str(tmp_path / "never.nc")]
     assert main(args) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("taichi-sph: error:"), err
+    one_line_error()
     assert not (tmp_path / "never.nc").exists()
 
 

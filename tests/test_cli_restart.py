@@ -20,11 +20,12 @@ from taichi_sph.cli import build_parser, config_from_args, main
 from taichi_sph.result_dataset import write_dataset
 from taichi_sph.simulation import run
 
-from .helpers_restart import (
+from .helpers import (
     TINY,
     StopAtStep,
     assert_same_run,
     differences_besides_wall_time,
+    tiny_args,
 )
 
 ARGS = [
@@ -127,58 +128,31 @@ def test_sigint_stops_with_exit_130_and_resumes(tmp_path):
         assert_same_run(ds.load(), reference())
 
 
-def one_line_error(capsys) -> str:
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("taichi-sph: error:"), err
-    return err[0]
-
-
-def tiny_args(out: Path, *more: str) -> list[str]:
-    return [
-        "run",
-        "lock-exchange",
-        "--nx",
-        "40",
-        "--settle-steps",
-        "60",
-        "--t-star-end",
-        "0.2",
-        "--output-interval",
-        "0.1",
-        "--snapshots",
-        "0,0.2",
-        "--quiet",
-        "--out",
-        str(out),
-        *more,
-    ]
-
-
-def test_checkpoints_of_other_arguments_or_without_resume_are_refused(tmp_path, capsys):
+def test_checkpoints_of_other_arguments_or_without_resume_are_refused(tmp_path, one_line_error):
     out = tmp_path / "run.nc"
     config = config_from_args(build_parser().parse_args(tiny_args(out)))
     assert config == TINY
     run(config, checkpoints=CheckpointPolicy(folder_for(out)), stop=StopAtStep(30))
     assert main(tiny_args(out)) == 2
-    assert "add --resume" in one_line_error(capsys)
+    assert "add --resume" in one_line_error()
     assert main(tiny_args(out, "--resume", "--density-light", "950")) == 2
-    assert "different configuration (case.density_light differ" in one_line_error(capsys)
+    assert "different configuration (case.density_light differ" in one_line_error()
     assert not out.exists()
     assert main(tiny_args(out, "--resume", "--threads", "1")) == 0
 
 
-def test_a_checkpoint_folder_that_cannot_be_made_is_a_clear_error(tmp_path, capsys):
+def test_a_checkpoint_folder_that_cannot_be_made_is_a_clear_error(tmp_path, one_line_error):
     out = tmp_path / "run.nc"
     folder_for(out).write_text("in the way")
     assert main(tiny_args(out)) == 2
-    assert f"cannot write to {folder_for(out)}" in one_line_error(capsys)
+    assert f"cannot write to {folder_for(out)}" in one_line_error()
     assert not out.exists()
 
 
 @pytest.mark.parametrize("flags", [["--checkpoint-every", "-1"], ["--checkpoint-minutes", "0"]])
-def test_bad_checkpoint_flags_are_usage_errors(tmp_path, capsys, flags):
+def test_bad_checkpoint_flags_are_usage_errors(tmp_path, one_line_error, flags):
     assert main(tiny_args(tmp_path / "sub" / "run.nc", *flags)) == 2
-    assert "checkpoint" in one_line_error(capsys)
+    assert "checkpoint" in one_line_error()
     assert not (tmp_path / "sub").exists()
 
 

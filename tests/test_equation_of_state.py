@@ -4,8 +4,6 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from taichi_sph import runtime
-from taichi_sph.config import RuntimeConfig
 from taichi_sph.equation_of_state import (
     density_from_pressure_np,
     density_jump,
@@ -60,8 +58,7 @@ def test_density_jump_matches_the_tait_law_over_a_kernel_width():
     )
 
 
-def test_taichi_twins():
-    runtime.init(RuntimeConfig(precision="f64"))
+def test_taichi_twins(taichi_f64):
     out = ti.field(ti.f64, 3)
 
     @ti.kernel

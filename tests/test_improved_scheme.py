@@ -11,17 +11,15 @@ import pytest
 from taichi_sph import diagnostics as diag
 from taichi_sph.config import ConfigError, SimulationConfig, scheme_preset
 from taichi_sph.equation_of_state import density_from_pressure_np
-from taichi_sph.initial_conditions import Phase, build_initial_state, hydrostatic_pressure
+from taichi_sph.initial_conditions import build_initial_state, hydrostatic_pressure
+from taichi_sph.parameters import derive
+from taichi_sph.particle_kinds import ParticleKind
 from taichi_sph.simulation import run
+from taichi_sph.smoothing_kernels import wendland_c2_np
 from taichi_sph.solver import Solver
+from taichi_sph.walls import DummyWalls
 
-from .helpers import small_config
-from .test_pair_physics import free_block, static_config
-
-
-def improved(config: SimulationConfig, **overrides) -> SimulationConfig:
-    """``config`` with the improved preset (overrides on top)."""
-    return dataclasses.replace(config, scheme=scheme_preset("improved", **overrides))
+from .helpers import free_block, improved, narrow_tank, small_config, static_config
 
 
 def test_presets_are_named_and_read_back():
@@ -44,7 +42,7 @@ def test_dummy_walls_hold_a_column_at_rest():
     # against 0.08-0.11 m/s with the paper's walls), and no particle nearer a
     # wall than a quarter spacing (the lattice starts half a spacing off the
     # walls; measured closest 0.41 dp).
-    config = improved(small_config(case={"name": "tank", "nx": 40, "tank_length": 0.4}))
+    config = improved(narrow_tank())
     solver = Solver(config)
     solver.remove_gate()
     dp, depth = config.case.particle_spacing, config.case.tank_depth
@@ -83,8 +81,8 @@ def test_multiphase_pressure_form_exerts_no_force_from_uniform_pressure():
             config.scheme, pressure_gradient=form, background_pressure=1.0, tensile_correction=False
         )
         solver = Solver(dataclasses.replace(config, scheme=scheme), block)
-        solver._update_pressure()
-        solver._forces()
+        solver.update_equation_of_state()
+        solver.compute_forces()
         acc = solver.fluid.to_numpy(("acceleration",))["acceleration"]
         return np.abs(acc + [0.0, config.case.gravity])[interior].max(axis=1)
 
@@ -115,14 +113,15 @@ def test_hydrostatic_split_shrinks_the_spurious_force_of_a_disordered_set():
         case.density_heavy,
         case.gravity,
     )
-    rho = density_from_pressure_np(p, block.rest_density, block.reference_pressure, 7.0)
+    b = derive(config).reference_pressure
+    rho = density_from_pressure_np(p, block.rest_density, b, 7.0)
     block = dataclasses.replace(block, density=rho)
     interior = (np.abs(block.position[:, 0] - 0.3) < 0.2) & (np.abs(z - 0.1) < 0.06)
 
     def spurious(split: bool) -> tuple[float, float]:
         scheme = dataclasses.replace(config.scheme, hydrostatic_split=split)
         solver = Solver(dataclasses.replace(config, scheme=scheme), block)
-        solver._forces()
+        solver.compute_forces()
         state = solver.fluid.to_numpy(("acceleration", "particle_id"))
         acc = np.empty_like(state["acceleration"])
         acc[state["particle_id"]] = state["acceleration"]
@@ -139,7 +138,7 @@ def exactly_hydrostatic(config: SimulationConfig):
     density; the package's start uses the rest density in the column weight,
     0.5 % off at the bed."""
     state = build_initial_state(config)
-    case, b = config.case, state.reference_pressure
+    case, b = config.case, derive(config).reference_pressure
     z_fine = np.linspace(case.tank_depth, 0.0, 20001)
     rest = np.where(z_fine < 0.5 * case.tank_depth, case.density_heavy, case.density_light)
     p = np.zeros_like(z_fine)
@@ -160,9 +159,9 @@ def test_dummy_wall_pressure_is_hydrostatic_beside_the_interface():
     config = improved(static_config())
     case = config.case
     solver = Solver(config, exactly_hydrostatic(config))
-    solver._wall_pressure()
-    position = solver.wall.position.to_numpy()[: solver.wall.n]
-    pressure = solver.wall.pressure.to_numpy()[: solver.wall.n]
+    (walls,) = [wall for wall in solver.walls if isinstance(wall, DummyWalls)]
+    walls.prepare()
+    position, pressure = walls.positions(), walls.pressures()
     z = position[:, 1]
     side = (position[:, 0] < 0.0) | (position[:, 0] > case.tank_length)
     side &= (z > 0.0) & (z < case.tank_depth) & (pressure != 0.0)  # zero: beyond reach
@@ -199,16 +198,14 @@ def test_particle_shifting_evens_out_a_disordered_block():
         scheme = dataclasses.replace(config.scheme, particle_shifting=shifting)
         solver = Solver(dataclasses.replace(config, scheme=scheme), free_block(config, 0.2))
         solver.fluid.velocity.from_numpy(np.tile([0.1, 0.0], (solver.n_fluid, 1)))
-        solver.fluid.transport_velocity.from_numpy(np.tile([0.1, 0.0], (solver.n_fluid, 1)))
+        solver.fluid.advection_velocity.from_numpy(np.tile([0.1, 0.0], (solver.n_fluid, 1)))
         for _ in range(50):
             solver.step(2e-4)
         snap = solver.snapshot()
         x, z = snap.x, snap.z
         inner = (x > x.min() + 0.05) & (x < x.max() - 0.05) & (z > 0.05) & (z < 0.15)
         r = np.hypot(x[inner, None] - x[None], z[inner, None] - z[None])
-        h = solver.initial_smoothing_length
-        q = r / h
-        w = np.where(q < 2, 7 / (4 * np.pi * h * h) * (1 - q / 2) ** 4 * (2 * q + 1), 0.0)
+        w = wendland_c2_np(r, solver.parameters.smoothing_length)
         return float(np.std((w * (snap.mass / snap.density)[None]).sum(axis=1)))
 
     assert volume_spread(2.0) < 0.8 * volume_spread(0.0)
@@ -249,11 +246,11 @@ def test_near_unity_static_tank_paper_preset_is_stirred(near_unity_static):
 
 
 def test_dummy_walls_count_as_boundary_particles():
-    config = improved(small_config(case={"name": "tank", "nx": 40, "tank_length": 0.4}))
+    config = improved(narrow_tank())
     solver = Solver(config)
     snap = solver.snapshot()
     assert solver.n_boundary == len(snap.boundary_x) > 0
-    assert not np.any(snap.phase == Phase.BOUNDARY)
+    assert not np.any(snap.phase == ParticleKind.BOUNDARY)
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from taichi_sph import runtime
 from taichi_sph.config import RuntimeConfig
-from taichi_sph.neighbour_grid import NeighbourGrid, NeighbourList
+from taichi_sph.neighbour_grid import GridGeometry, NeighbourGrid, NeighbourList
 
 RADIUS = 0.03
 
@@ -31,8 +31,7 @@ def brute_force(points: np.ndarray) -> list[set[int]]:
         (0.7 * RADIUS, 0.4 * RADIUS),
     ],
 )
-def test_grid_equals_brute_force_on_random_particles(cell):
-    runtime.init(RuntimeConfig(precision="f64"))
+def test_grid_equals_brute_force_on_random_particles(taichi_f64, cell):
     rng = np.random.default_rng(7)
     n = 600
     points = rng.uniform([-0.05, -0.02], [0.35, 0.13], size=(n, 2))
@@ -41,7 +40,7 @@ def test_grid_equals_brute_force_on_random_particles(cell):
     ids = ti.field(ti.i32, n)
     position.from_numpy(points)
     ids.from_numpy(np.arange(n, dtype=np.int32))
-    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), *cell, n)
+    grid = NeighbourGrid(GridGeometry((-0.06, -0.03), (0.42, 0.17), *cell), n)
     max_neighbours = 128
     found = ti.field(ti.i32, (n, max_neighbours))
     count = ti.field(ti.i32, n)
@@ -94,7 +93,7 @@ def test_grid_equals_brute_force_on_random_particles(cell):
     assert [got[i] for i in range(n)] == expected
     # after reordering, every cell's particles are contiguous and in cell order
     cells = np.floor((position.to_numpy() - (-0.06, -0.03)) / cell)
-    flat = cells[:, 1] * grid.nx + cells[:, 0]
+    flat = cells[:, 1] * grid.geometry.nx + cells[:, 0]
     assert np.all(np.diff(flat) >= 0)
 
 
@@ -108,7 +107,9 @@ def cloud_grid():
     position = ti.Vector.field(2, ti.f64, CAPACITY)
     found = ti.field(ti.i32, (CAPACITY, CAPACITY))
     count = ti.field(ti.i32, CAPACITY)
-    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), RADIUS / 2, RADIUS / 3, CAPACITY)
+    grid = NeighbourGrid(
+        GridGeometry((-0.06, -0.03), (0.42, 0.17), RADIUS / 2, RADIUS / 3), CAPACITY
+    )
 
     @ti.kernel
     def gather(n: ti.i32):
@@ -163,18 +164,17 @@ def test_grid_equals_brute_force_on_any_particle_cloud(cloud_grid, points):
         assert sure <= got <= sure | maybe, i
 
 
-def test_a_search_widened_by_the_drift_finds_the_neighbours_of_moved_particles():
+def test_a_search_widened_by_the_drift_finds_the_neighbours_of_moved_particles(taichi_f64):
     # Sorted, then every particle moved by up to DRIFT: a search of RADIUS + DRIFT from
     # the new positions finds every pair now closer than RADIUS (and the plain search
     # misses some, so the test can fail).
-    runtime.init(RuntimeConfig(precision="f64"))
     rng = np.random.default_rng(11)
     n, drift = 500, 0.4 * RADIUS
     before = rng.uniform([-0.05, -0.02], [0.35, 0.13], size=(n, 2))
     angle = rng.uniform(0, 2 * np.pi, n)
     after = before + drift * rng.uniform(0, 1, n)[:, None] * np.c_[np.cos(angle), np.sin(angle)]
     position = ti.Vector.field(2, ti.f64, n)
-    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), RADIUS / 2, RADIUS / 3, n)
+    grid = NeighbourGrid(GridGeometry((-0.06, -0.03), (0.42, 0.17), RADIUS / 2, RADIUS / 3), n)
     count = ti.field(ti.i32, n)
 
     @ti.kernel
@@ -201,17 +201,16 @@ def test_a_search_widened_by_the_drift_finds_the_neighbours_of_moved_particles()
     assert (count.to_numpy() < expected).any()
 
 
-def test_neighbour_lists_hold_exactly_the_pairs_in_reach_in_slot_order():
+def test_neighbour_lists_hold_exactly_the_pairs_in_reach_in_slot_order(taichi_f64):
     # Lists built from a grid whose particles drifted since the sort: each list holds
     # exactly the others within the radius now, in ascending slot order (so a sum over
     # a list adds its terms in the order of a grid walk); a list too long for its room
     # reports its true length.
-    runtime.init(RuntimeConfig(precision="f64"))
     rng = np.random.default_rng(5)
     n, drift = 400, 0.3 * RADIUS
     points = rng.uniform([-0.05, -0.02], [0.35, 0.13], size=(n, 2))
     position = ti.Vector.field(2, ti.f64, n)
-    grid = NeighbourGrid((-0.06, -0.03), (0.42, 0.17), RADIUS / 2, RADIUS, n)
+    grid = NeighbourGrid(GridGeometry((-0.06, -0.03), (0.42, 0.17), RADIUS / 2, RADIUS), n)
     position.from_numpy(points)
     grid.sort(position, n)
     sorted_points = points[grid.order.to_numpy()]

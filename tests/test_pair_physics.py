@@ -5,37 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from taichi_sph.initial_conditions import InitialState, Phase, Walls, build_initial_state
+from taichi_sph.particle_kinds import ParticleKind
 from taichi_sph.solver import Solver
 
-from .helpers import small_config
-
-
-def free_block(config, jitter: float, seed: int = 3) -> InitialState:
-    """Two-phase particle block far from any wall (walls moved 1 m away, none built)."""
-    base = build_initial_state(config)
-    rng = np.random.default_rng(seed)
-    dp = config.case.particle_spacing
-    position = base.position + rng.uniform(-jitter, jitter, base.position.shape) * dp
-    density = base.rest_density * (1 + rng.uniform(-2e-3, 2e-3, len(position)))
-    return dataclasses.replace(
-        base,
-        position=position,
-        density=density,
-        boundary_position=np.zeros((0, 2)),
-        boundary_is_gate=np.zeros(0, bool),
-        wall_position=np.zeros((0, 2)),
-        walls=Walls(left=-1.0, right=3.0, bed=-1.0, lid=1.2, top=1.2),
-    )
-
-
-def static_config(**scheme):
-    config = small_config(case={"name": "static", "nx": 60, "tank_length": 0.6})
-    return dataclasses.replace(
-        config,
-        scheme=dataclasses.replace(config.scheme, **scheme),
-        runtime=dataclasses.replace(config.runtime, precision="f64"),
-    )
+from .helpers import free_block, static_config
 
 
 def test_internal_forces_conserve_momentum():
@@ -46,8 +19,8 @@ def test_internal_forces_conserve_momentum():
     solver.fluid.velocity.from_numpy(
         np.random.default_rng(5).normal(scale=0.05, size=(solver.n_fluid, 2))
     )
-    solver._update_pressure()
-    solver._forces()
+    solver.update_equation_of_state()
+    solver.compute_forces()
     acc = solver.fluid.acceleration.to_numpy()
     mass = solver.fluid.mass.to_numpy()
     internal = mass[:, None] * (acc - np.array([0.0, -config.case.gravity]))
@@ -63,9 +36,9 @@ def test_shepard_keeps_uniform_phases_and_never_blends_them():
     state = free_block(config, jitter=0.2)
     state = dataclasses.replace(state, density=state.rest_density * 1.001)
     solver = Solver(config, state)
-    solver._shepard_reinitialise()
+    solver.shepard_reinitialise()
     snap = solver.snapshot()
-    expected = np.where(snap.phase == Phase.DENSE, 1000.0 * 1.001, 910.0 * 1.001)
+    expected = np.where(snap.phase == ParticleKind.DENSE, 1000.0 * 1.001, 910.0 * 1.001)
     np.testing.assert_allclose(snap.density, expected, rtol=1e-12)
 
 
@@ -74,7 +47,7 @@ def test_shepard_smooths_noise():
     config = static_config()
     solver = Solver(config, free_block(config, jitter=0.0))
     before = solver.snapshot().density
-    solver._shepard_reinitialise()
+    solver.shepard_reinitialise()
     after = solver.snapshot().density
     interior = np.abs(solver.snapshot().x - 0.3) < 0.2
     assert np.std(after[interior] / solver.snapshot().rest_density[interior]) < 0.5 * np.std(
@@ -90,7 +63,7 @@ def test_each_phase_keeps_its_mass_and_particles():
     first = solver.snapshot()
     solver.settle()
     last = solver.snapshot()
-    for phase in (Phase.LIGHT, Phase.DENSE):
+    for phase in (ParticleKind.LIGHT, ParticleKind.DENSE):
         assert np.sum(last.mass[last.phase == phase]) == pytest.approx(
             np.sum(first.mass[first.phase == phase]), rel=0, abs=0
         )

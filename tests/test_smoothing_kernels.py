@@ -4,8 +4,6 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from taichi_sph import runtime
-from taichi_sph.config import RuntimeConfig
 from taichi_sph.smoothing_kernels import (
     boundary_quintic,
     boundary_quintic_np,
@@ -64,8 +62,7 @@ def test_boundary_quintic_normalisation():
     assert boundary_quintic_np(2.5, w0) == 0.0
 
 
-def test_taichi_functions_equal_numpy_twins():
-    runtime.init(RuntimeConfig(precision="f64"))
+def test_taichi_functions_equal_numpy_twins(taichi_f64):
     r = np.linspace(0.0, 2.2 * H, 64)
     out = ti.field(ti.f64, (5, len(r)))
     r_field = ti.field(ti.f64, len(r))

@@ -29,22 +29,12 @@ from taichi_sph.study import (
     study_files,
 )
 
-from .helpers_restart import assert_same_run
-
-TINY_BASE = """
-description = "tiny test study"
-cost = "seconds"
-
-[base]
-case = { name = "lock-exchange", nx = 40 }
-scheme = { settle_steps = 20 }
-output = { t_star_end = 0.2, output_interval = 0.1, snapshot_t_star = [0.0] }
-"""
+from .helpers import TINY_STUDY, assert_same_run
 
 
 def tiny_study(tmp_path: Path, axes: str, extra: str = "", name: str = "tiny") -> Path:
     path = tmp_path / f"{name}.toml"
-    path.write_text(TINY_BASE + "\n[axes]\n" + axes + "\n" + extra)
+    path.write_text(TINY_STUDY + "\n[axes]\n" + axes + "\n" + extra)
     return path
 
 
@@ -140,7 +130,7 @@ def test_other_swept_fields_become_study_dimensions(tmp_path):
 def test_failed_point_becomes_nan_without_breaking_the_study(tmp_path):
     path = tmp_path / "fail.toml"
     path.write_text(
-        TINY_BASE + '\n[axes]\n"case.nx" = [40, 60]\n'
+        TINY_STUDY + '\n[axes]\n"case.nx" = [40, 60]\n'
         '\n[[extra]]\n"case.nx" = 80\n"scheme.max_density_deviation" = 1e-9\n'
     )
     assert main(["study", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 1
@@ -250,7 +240,7 @@ def test_sigterm_stops_the_study_and_a_rerun_continues_bit_for_bit(tmp_path, cap
     # first leaves its checkpoint and an "interrupted" run file, and the second unstarted.
     path = tmp_path / "long.toml"
     path.write_text(
-        TINY_BASE.replace("settle_steps = 20", "settle_steps = 3000")
+        TINY_STUDY.replace("settle_steps = 20", "settle_steps = 3000")
         + '\n[axes]\n"case.nx" = [40, 60]\n'
     )
     out = tmp_path / "out"
@@ -366,7 +356,7 @@ def test_a_killed_worker_fails_its_run_the_study_goes_on_and_a_rerun_resumes(
     # completes, and a rerun continues the killed one from its checkpoint.
     path = tmp_path / "long.toml"
     path.write_text(
-        TINY_BASE.replace("settle_steps = 20", "settle_steps = 3000")
+        TINY_STUDY.replace("settle_steps = 20", "settle_steps = 3000")
         + '\n[axes]\n"case.nx" = [40, 60]\n'
     )
     out = tmp_path / "out"

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from taichi_sph import diagnostics as diag
-from taichi_sph.initial_conditions import Phase
+from taichi_sph.particle_kinds import ParticleKind
 from taichi_sph.simulation import geometry_of, run
 from taichi_sph.solver import Solver
 
@@ -27,7 +27,7 @@ def tank_at_rest():
     solver = Solver(config)
     solver.settle()
     solver.remove_gate()
-    walls = solver.walls
+    walls = solver.tank_walls
     closest = np.inf
     for _ in range(FREE_STEPS // 250):
         solver.advance_to(solver.time + 250 * solver.time_step())  # health-checked
@@ -114,7 +114,7 @@ def test_lock_with_equal_densities_stays_still():
     snap = solver.snapshot()
     volume = snap.mass / snap.density
     gate = 0.5 * config.case.tank_length
-    crossed = volume[(snap.phase == Phase.DENSE) & (snap.x > gate)].sum()
+    crossed = volume[(snap.phase == ParticleKind.DENSE) & (snap.x > gate)].sum()
     benjamin = 0.5 * np.sqrt(9.81 * 0.09 * 0.2) * 0.1 * 1.0
     assert crossed < 0.10 * benjamin
 

@@ -14,7 +14,7 @@ import numpy as np
 import xarray as xr
 
 from taichi_sph import diagnostics as diag
-from taichi_sph.initial_conditions import Phase
+from taichi_sph.particle_kinds import ParticleKind
 
 
 def main(paths: list[str]) -> None:
@@ -29,9 +29,9 @@ def main(paths: list[str]) -> None:
         for t_star in ds.snapshot.values:
             one = ds.sel(snapshot=t_star)
             phase = one.particle_phase.values
-            fluid = phase != Phase.BOUNDARY
+            fluid = phase != ParticleKind.BOUNDARY
             x, z = one.particle_x.values[fluid], one.particle_z.values[fluid]
-            dense = phase[fluid] == Phase.DENSE
+            dense = phase[fluid] == ParticleKind.DENSE
             rest = np.where(dense, a["density_heavy"], a["density_light"])
             volume = rest * dp * dp / one.particle_density.values[fluid]
             rms, crossed = diag.interface_departure(x, z, volume, dense, interface, edges)

@@ -41,7 +41,7 @@ def main() -> None:
         scheme=scheme_preset(args.scheme, **changes),
     )
     solver = Solver(config)
-    dp, walls = config.case.particle_spacing, solver.walls
+    dp, walls = config.case.particle_spacing, solver.tank_walls
     solver.settle()
     solver.remove_gate()
     print("time (s) | rms speed (m/s): all, > 4 dp from walls, > 7 dp from walls")

@@ -21,7 +21,7 @@ from taichi_sph.solver import SimulationError, Solver
 def measure(case: CaseConfig, scheme: SchemeConfig, free_steps: int) -> dict:
     config = SimulationConfig(case=case, scheme=scheme)
     solver = Solver(config)
-    walls = solver.walls
+    walls = solver.tank_walls
     h_depth = case.tank_depth
     rho0, g = case.density_heavy, case.gravity
     result = {"status": "ok"}

@@ -1,0 +1,84 @@
+"""Continuity equation and density filtering (SCHEME.md 2): the formulas (one
+``@ti.func`` each) and the term objects that carry their coefficients.
+
+``r_ij = x_i - x_j`` (m), ``v_ij = v_i - v_j`` (m s-1), ``grad_w`` is ``grad_i W_ij``
+(m-3) and ``f`` is ``F_ij = (dW/dr)/r`` (m-4, ``grad_i W_ij = F_ij r_ij``).
+"""
+
+from __future__ import annotations
+
+import taichi as ti
+
+from .equation_of_state import TaitEquationOfState
+
+
+@ti.func
+def density_rate(mass_j, v_ij, grad_w):
+    """Continuity: ``m_j v_ij . grad_i W_ij`` (SCHEME.md eq. "continuity"), kg m-3 s-1."""
+    return mass_j * v_ij.dot(grad_w)
+
+
+@ti.func
+def density_diffusion(delta, h, c0, rho_i, rho_j, hydrostatic_jump, volume_j, f):
+    """delta-SPH diffusion ``2 delta h c0 (rho_j - rho_i - drho^H_ji) (r_ji . grad_i W_ij)
+    V_j / |r_ij|^2`` (Molteni & Colagrossi 2009) with the hydrostatic part of the
+    difference removed (Fourtakas et al. 2019): ``drho^H_ji`` is the Tait density
+    jump of ``i``'s phase over ``z_i - z_j`` under hydrostatic pressure, from the
+    caller (its linearisation ``rho0 g dz / c0^2`` is 3 % off at the bed when
+    c0 = 10 v_max). With ``grad_i W_ij = F r_ij`` the geometric factor
+    ``r_ji . grad_i W_ij / |r_ij|^2`` is ``-F`` (``f``, m-4); kg m-3 s-1."""
+    return -2.0 * delta * h * c0 * (rho_j - rho_i - hydrostatic_jump) * f * volume_j
+
+
+@ti.func
+def shepard_weights(mass_j, rho_j, w):
+    """Shepard numerator and denominator terms ``rho_j W V_j = m_j W``, ``W V_j``."""
+    return mass_j * w, mass_j / rho_j * w
+
+
+@ti.data_oriented
+class SamePhaseDensityDiffusion:
+    """delta-SPH density diffusion between particles of one phase, with the hydrostatic
+    density jump removed (:func:`density_diffusion`); ``delta = 0`` leaves it out."""
+
+    def __init__(self, delta: float, eos: TaitEquationOfState, gravity: float) -> None:
+        self.delta = delta
+        self.active = delta > 0.0
+        self.eos = eos
+        self.gravity = gravity
+
+    @ti.func
+    def hydrostatic_jump(self, rho_i, p_i, rho_j, height_above_j):
+        """``rho^H_j - rho_i``: the Tait density of ``i``'s phase under the hydrostatic
+        pressure ``p_i + rho_bar g (z_i - z_j)``, less ``rho_i`` (second order in
+        ``z_i - z_j``), kg m-3."""
+        dp = 0.5 * (rho_i + rho_j) * self.gravity * height_above_j
+        return self.eos.density_jump(rho_i, p_i, dp)
+
+    @ti.func
+    def pair(self, h_ij, c0_i, rho_i, p_i, rho_j, height_above_j, volume_j, f):
+        """The diffusive density rate of ``i`` from a same-phase neighbour ``j``."""
+        return density_diffusion(
+            self.delta,
+            h_ij,
+            c0_i,
+            rho_i,
+            rho_j,
+            self.hydrostatic_jump(rho_i, p_i, rho_j, height_above_j),
+            volume_j,
+            f,
+        )
+
+
+class ShepardFilter:
+    """Shepard density re-initialisation every ``interval`` steps (0: never), over
+    same-phase neighbours (SCHEME.md "Density re-initialisation"); the smoothing length
+    follows the filtered density, ``h = eta sqrt(m / rho)``."""
+
+    def __init__(self, interval: int, smoothing_length_factor: float) -> None:
+        self.interval = interval
+        self.smoothing_length_factor = smoothing_length_factor
+
+    def due(self, step_count: int) -> bool:
+        """True before the step that follows ``step_count`` steps, if it is filtered."""
+        return bool(self.interval) and step_count > 0 and step_count % self.interval == 0

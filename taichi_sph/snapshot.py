@@ -1,0 +1,52 @@
+"""One particle state as numpy arrays, and the per-particle variables stored from it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .particle_kinds import ParticleKind
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Particle state at one time, numpy arrays in initial particle order (SI units)."""
+
+    time: float
+    x: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+    density: np.ndarray
+    rest_density: np.ndarray
+    pressure: np.ndarray
+    mass: np.ndarray
+    phase: np.ndarray
+    boundary_x: np.ndarray
+    boundary_z: np.ndarray
+
+    @property
+    def dense(self) -> np.ndarray:
+        """Which fluid particles are of the dense phase."""
+        return self.phase == ParticleKind.DENSE
+
+    @property
+    def volume(self) -> np.ndarray:
+        """Particle volumes ``m / rho``, m2 (per metre of width)."""
+        return self.mass / self.density
+
+
+def particle_arrays(snap: Snapshot) -> dict[str, np.ndarray]:
+    """Fluid then boundary particles, as stored in ``particle_*`` variables."""
+    n_b = len(snap.boundary_x)
+    return {
+        "particle_x": np.concatenate([snap.x, snap.boundary_x]),
+        "particle_z": np.concatenate([snap.z, snap.boundary_z]),
+        "particle_phase": np.concatenate([snap.phase, np.full(n_b, ParticleKind.BOUNDARY)]).astype(
+            np.int8
+        ),
+        "particle_pressure": np.concatenate([snap.pressure, np.full(n_b, np.nan)]),
+        "particle_speed": np.concatenate([np.hypot(snap.u, snap.w), np.zeros(n_b)]),
+        "particle_density": np.concatenate([snap.density, np.full(n_b, np.nan)]),
+    }

@@ -1,0 +1,47 @@
+"""Wall models, one module each: :mod:`.repulsive` (the paper's Monaghan-Kajtar lines;
+the gate under every model) and :mod:`.dummy` (Adami et al.'s dummy particles).
+
+A wall model is a :class:`~.base.WallParticles` subclass with a ``layout`` (its wall
+planes, the repulsive lines it needs and its own particles) and the pair sums of its
+particles; a new one is a module plus a line in :data:`WALL_MODELS` (and its name in
+``config.WALL_MODELS``, which a test checks against this table).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .base import TankWalls, WallContext, WallLayout, WallParticles
+from .dummy import DummyWalls
+from .repulsive import RepulsiveWalls
+
+if TYPE_CHECKING:
+    from ..initial_conditions import InitialState
+
+WALL_MODELS: dict[str, type[WallParticles]] = {
+    "repulsive": RepulsiveWalls,
+    "dummy": DummyWalls,
+}
+"""Wall models by ``SchemeConfig.wall_model``."""
+
+
+def build_walls(state: InitialState, context: WallContext) -> tuple[WallParticles, ...]:
+    """The walls of a run in the order their pair sums are added: the repulsive
+    particles (the repulsive model's lines and the gate), then the model's own."""
+    walls: list[WallParticles] = [RepulsiveWalls(state.repulsive_position, state.is_gate, context)]
+    model = WALL_MODELS[context.config.scheme.wall_model]
+    if model.has_own_particles:
+        walls.append(model(state.wall_position, context))
+    return tuple(walls)
+
+
+__all__ = [
+    "WALL_MODELS",
+    "DummyWalls",
+    "RepulsiveWalls",
+    "TankWalls",
+    "WallContext",
+    "WallLayout",
+    "WallParticles",
+    "build_walls",
+]

@@ -1,0 +1,195 @@
+"""Dummy wall particles (Adami, Hu & Adams 2012, their eq. 27 with a fixed wall
+``a_w = 0``): ``wall_model = "dummy"``.
+
+Fixed layers of particles continue the fluid lattice outside the wall planes
+``x = 0, L``, ``z = 0`` (and ``z = H`` under a lid), as many as the kernel support
+needs. Wall particle ``w`` takes the pressure the fluid around it implies,
+
+    p_w = sum_f (p_f + rho_f g (z_f - z_w)) W_wf / sum_f W_wf,
+
+and enters the continuity and pressure sums of fluid particle ``i`` as a particle of
+``i``'s phase at rest (``v_w = 0``) with mass ``m_w = rho0_i dp^2`` and density
+``rho_w = rho0_i (1 + p_w/B)^(1/gamma)``, so a particle beside a wall sees a whole
+kernel and feels the full pressure gradient along the wall (free slip: no viscosity
+or XSPH with walls unless ``boundary_viscosity``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from ..config import SimulationConfig
+from ..continuity import density_rate
+from ..neighbour_grid import PAIR_LOOP_BLOCK
+from ..parameters import SMOOTHING_LENGTH_HEADROOM, Parameters
+from ..smoothing_kernels import wendland_c2, wendland_c2_derivative
+from .base import TankWalls, WallContext, WallLayout, WallParticles
+
+
+@ti.func
+def dummy_pressure_weights(p_f, rho_f, gravity, height_above_wall, w):
+    """Fluid particle ``f``'s share of the numerator and denominator of ``p_w``:
+    ``(p_f + rho_f g (z_f - z_w)) W_wf`` (Pa m-2) and ``W_wf`` (m-2)."""
+    return (p_f + rho_f * gravity * height_above_wall) * w, w
+
+
+def dummy_wall_layers(config: SimulationConfig) -> int:
+    """Layers of dummy particles that cover the kernel support ``2 h`` for every
+    ``h`` the neighbour cells allow (``h <= headroom * eta * dp``)."""
+    return math.ceil(2.0 * SMOOTHING_LENGTH_HEADROOM * config.scheme.smoothing_length_factor)
+
+
+def dummy_wall_particles(config: SimulationConfig, layers: int) -> np.ndarray:
+    """Lattice sites within ``layers`` spacings outside the tank's walls, m.
+
+    The side walls rise to the lid (closing the corners), or to ``1.5 H`` for a
+    free surface.
+    """
+    case = config.case
+    dp, nx, nz = case.particle_spacing, case.nx, case.nz
+    top_rows = nz + layers if case.lid else math.ceil(1.5 * nz)
+    i, k = np.meshgrid(np.arange(-layers, nx + layers), np.arange(-layers, top_rows))
+    i, k = i.ravel(), k.ravel()
+    outside = (i < 0) | (i >= nx) | (k < 0) | (k >= nz if case.lid else False)
+    return np.stack([(i[outside] + 0.5) * dp, (k[outside] + 0.5) * dp], axis=1)
+
+
+@ti.data_oriented
+class DummyWalls(WallParticles):
+    """Dummy wall particles and the pressure extrapolated onto them from the fluid."""
+
+    joins_continuity = True
+
+    @staticmethod
+    def layout(config: SimulationConfig, parameters: Parameters) -> WallLayout:
+        """Wall planes half a spacing outside the outermost rows, and the dummy layers."""
+        case = config.case
+        lid = case.tank_depth if case.lid else None
+        return WallLayout(
+            TankWalls(
+                left=0.0,
+                right=case.tank_length,
+                bed=0.0,
+                lid=lid,
+                top=lid if lid is not None else 1.5 * case.tank_depth,
+            ),
+            repulsive_lines=np.zeros((0, 2)),
+            particles=dummy_wall_particles(config, dummy_wall_layers(config)),
+        )
+
+    def __init__(self, position: np.ndarray, context: WallContext) -> None:
+        super().__init__(position, context)
+        self.neighbourhood = context.neighbourhood
+        self.pressure = ti.field(context.real, max(len(position), 1))
+        """Pressure extrapolated onto each wall particle (cell order), Pa."""
+        self.particle_spacing = context.parameters.particle_spacing
+        self.smoothing_length = context.parameters.smoothing_length
+        self.gravity = context.config.case.gravity
+
+    def prepare(self) -> None:
+        self._extrapolate_pressure()
+
+    def pressures(self) -> np.ndarray:
+        """The extrapolated pressure of each wall particle, in :meth:`positions` order, Pa."""
+        return self.pressure.to_numpy()[: self.n]
+
+    @ti.kernel
+    def _extrapolate_pressure(self):
+        # Adami et al. (2012) eq. 27: p_w from the fluid particles within reach.
+        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
+        for w in range(self.particles.n):
+            x_w = self.particles.position[w]
+            numerator, denominator = 0.0, 0.0
+            radius = self.neighbourhood.search_radius()
+            first_row, last_row = self.neighbourhood.grid.rows_within(x_w, radius)
+            for row in range(first_row, last_row + 1):
+                first, end = self.neighbourhood.grid.slots_within(x_w, radius, row)
+                for f in range(first, end):
+                    r_wf = x_w - self.fluid.position[f]
+                    h = self.terms.pair_smoothing_length.of(
+                        self.smoothing_length, self.fluid.smoothing_length[f]
+                    )
+                    r2 = r_wf.dot(r_wf)
+                    if r2 < 4.0 * h * h:
+                        r = ti.sqrt(r2)
+                        num, den = dummy_pressure_weights(
+                            self.fluid.pressure[f],
+                            self.fluid.density[f],
+                            self.gravity,
+                            -r_wf.y,
+                            wendland_c2(r, h),
+                        )
+                        numerator += num
+                        denominator += den
+            p_w = 0.0
+            if denominator > 0.0:
+                p_w = numerator / denominator
+            self.pressure[w] = p_w
+
+    @ti.func
+    def add_force_in_row(self, i, row, radius, acc):
+        return acc + self._force_in_row(i, row, radius)
+
+    @ti.func
+    def _force_in_row(self, i, row, radius):
+        # Pressure (and, if set, viscous) force of the dummy walls of one grid row on i.
+        x_i, v_i, rho_i, p_i = (
+            self.fluid.position[i],
+            self.fluid.velocity[i],
+            self.fluid.density[i],
+            self.fluid.pressure[i],
+        )
+        rest_i, h_i = self.fluid.rest_density[i], self.fluid.smoothing_length[i]
+        mass_w = rest_i * self.particle_spacing * self.particle_spacing
+        acc = ti.Vector([0.0, 0.0])
+        h = self.terms.pair_smoothing_length.of(h_i, self.smoothing_length)
+        first, end = self.grid.slots_within(x_i, radius, row)
+        for w in range(first, end):
+            r_iw = x_i - self.particles.position[w]
+            r2 = r_iw.dot(r_iw)
+            if r2 < 4.0 * h * h:
+                r = ti.sqrt(r2)
+                grad_w = wendland_c2_derivative(r, h) / r * r_iw
+                p_w = self.pressure[w]
+                rho_w = self.terms.eos.density(p_w, rest_i)
+                # a wall pushes but never pulls (choice): under a lid the pressure
+                # fluctuates about zero and a negative pair term would draw i in
+                term = ti.max(
+                    self.terms.pressure_form.pair(
+                        self.terms.momentum_pressure.seen(p_i, x_i.y),
+                        1.0 / rho_i,
+                        self.terms.momentum_pressure.seen(p_w, x_i.y - r_iw.y),
+                        1.0 / rho_w,
+                    ),
+                    0.0,
+                )
+                if ti.static(self.terms.wall_viscosity):
+                    c_i = self.fluid.sound_speed[i]
+                    term += self.terms.viscosity.pair(c_i, v_i, r_iw, r, rho_i)
+                acc -= mass_w * term * grad_w
+        return acc
+
+    @ti.func
+    def add_density_rate_in_row(self, i, row, radius, rate, concentration_gradient):
+        # Continuity with the walls at rest, sum_w m_w v_i . grad W_iw, and the walls'
+        # share of the concentration gradient, sum_w V_w grad W_iw.
+        x_i, v_i = self.fluid.position[i], self.fluid.velocity[i]
+        h_i = self.fluid.smoothing_length[i]
+        mass_w = self.fluid.rest_density[i] * self.particle_spacing * self.particle_spacing
+        wall_rate = 0.0
+        grad_c = ti.Vector([0.0, 0.0])
+        h = self.terms.pair_smoothing_length.of(h_i, self.smoothing_length)
+        first, end = self.grid.slots_within(x_i, radius, row)
+        for w in range(first, end):
+            r_iw = x_i - self.particles.position[w]
+            r2 = r_iw.dot(r_iw)
+            if r2 < 4.0 * h * h:
+                r = ti.sqrt(r2)
+                grad_w = wendland_c2_derivative(r, h) / r * r_iw
+                wall_rate += density_rate(mass_w, v_i, grad_w)
+                if ti.static(self.terms.shifting.active):
+                    grad_c += self.particle_spacing * self.particle_spacing * grad_w
+        return rate + wall_rate, concentration_gradient + grad_c
