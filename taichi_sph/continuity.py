@@ -5,11 +5,11 @@
 (m-3) and ``f`` is ``F_ij = (dW/dr)/r`` (m-4, ``grad_i W_ij = F_ij r_ij``).
 """
 
-from __future__ import annotations
-
 import taichi as ti
 
 from .equation_of_state import TaitEquationOfState
+from .neighbour_grid import PAIR_LOOP_BLOCK
+from .smoothing_kernels import wendland_c2
 
 
 @ti.func
@@ -70,15 +70,44 @@ class SamePhaseDensityDiffusion:
         )
 
 
+@ti.data_oriented
 class ShepardFilter:
     """Shepard density re-initialisation every ``interval`` steps (0: never), over
-    same-phase neighbours (SCHEME.md "Density re-initialisation"); the smoothing length
-    follows the filtered density, ``h = eta sqrt(m / rho)``."""
+    same-phase neighbours, ``i`` included (SCHEME.md "Density re-initialisation"):
+    ``rho_i = sum m_j W_ij / sum (m_j/rho_j) W_ij``; the smoothing length follows the
+    filtered density, ``h = eta sqrt(m / rho)``. A neighbour pass of its own."""
 
-    def __init__(self, interval: int, smoothing_length_factor: float) -> None:
+    def __init__(self, interval: int, smoothing_length_factor: float, pair_smoothing_length):
         self.interval = interval
         self.smoothing_length_factor = smoothing_length_factor
+        self.pair_smoothing_length = pair_smoothing_length
 
     def due(self, step_count: int) -> bool:
         """True before the step that follows ``step_count`` steps, if it is filtered."""
         return bool(self.interval) and step_count > 0 and step_count % self.interval == 0
+
+    @ti.kernel
+    def reinitialise(self, fluid: ti.template(), lists: ti.template()):
+        """Filter the densities of ``fluid`` over its neighbour ``lists``."""
+        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
+        for i in range(fluid.n):
+            x_i, h_i, phase_i = fluid.position[i], fluid.smoothing_length[i], fluid.phase[i]
+            # i itself first, then its listed neighbours of the same phase
+            numerator, denominator = shepard_weights(
+                fluid.mass[i], fluid.density[i], wendland_c2(0.0, h_i)
+            )
+            for k in range(lists.count[i]):
+                j = lists.neighbours[i, k]
+                if fluid.phase[j] == phase_i:
+                    r = (x_i - fluid.position[j]).norm()
+                    h_ij = self.pair_smoothing_length.of(h_i, fluid.smoothing_length[j])
+                    num, den = shepard_weights(
+                        fluid.mass[j], fluid.density[j], wendland_c2(r, h_ij)
+                    )
+                    numerator += num
+                    denominator += den
+            fluid.scratch_density[i] = numerator / denominator
+        for i in range(fluid.n):
+            rho = fluid.scratch_density[i]
+            fluid.density[i] = rho
+            fluid.smoothing_length[i] = self.smoothing_length_factor * ti.sqrt(fluid.mass[i] / rho)

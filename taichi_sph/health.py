@@ -12,8 +12,9 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
+from .config import SchemeConfig
 from .neighbour_grid import FluidNeighbourhood
-from .parameters import SMOOTHING_LENGTH_HEADROOM
+from .parameters import SMOOTHING_LENGTH_HEADROOM, Parameters
 from .particles import FluidParticles
 from .walls.base import TankWalls
 
@@ -45,16 +46,16 @@ class HealthMonitor:
         self,
         fluid: FluidParticles,
         tank_walls: TankWalls,
-        max_density_deviation: float,
-        max_smoothing_length: float,
+        scheme: SchemeConfig,
+        parameters: Parameters,
         real: type,
     ) -> None:
         self.fluid = fluid
         self.tank_walls = tank_walls
         self.has_lid = tank_walls.lid is not None
         self.lid_height = tank_walls.lid if tank_walls.lid is not None else 0.0
-        self.max_density_deviation = max_density_deviation
-        self.max_smoothing_length = max_smoothing_length
+        self.max_density_deviation = scheme.max_density_deviation
+        self.max_smoothing_length = parameters.max_smoothing_length
         self._nonfinite = ti.field(ti.i32, ())
         self._outside = ti.field(ti.i32, ())
         self._worst_density = ti.field(real, ())

@@ -238,23 +238,16 @@ class FluidNeighbourhood:
     since the last sort (``grid.drift``) and the widest smoothing length (``widest_h``),
     which together say when the lists must be rebuilt."""
 
-    def __init__(
-        self,
-        fluid,
-        geometry: GridGeometry,
-        particle_spacing: float,
-        smoothing_length: float,
-        max_smoothing_length: float,
-        real: type,
-    ) -> None:
+    def __init__(self, fluid, geometry: GridGeometry, parameters, real: type) -> None:
         self.fluid = fluid
         self.geometry = geometry
         self.grid = NeighbourGrid(geometry, fluid.n)
-        self.smoothing_length = smoothing_length
-        self.skin = LIST_SKIN * particle_spacing
+        self.smoothing_length = parameters.smoothing_length
+        dp = parameters.particle_spacing
+        self.skin = LIST_SKIN * dp
         self.list_radius = 0.0
         """Radius of the neighbour lists at their last build, m."""
-        widest = 2.0 * (max_smoothing_length + self.skin) / particle_spacing
+        widest = 2.0 * (parameters.max_smoothing_length + self.skin) / dp
         self.lists = NeighbourList(fluid.n, math.ceil(LIST_ROOM * math.pi * widest**2))
         self.widest_h = ti.field(real, ())
         """Largest smoothing length of any particle (at least ``h0``), m."""

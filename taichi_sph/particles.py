@@ -96,6 +96,23 @@ class FluidParticles:
             for m in ti.static(range(len(self._carried))):
                 self._carried[m][k] = self._scratch[m][k]
 
+    def load_at_rest(self, state) -> None:
+        """Load an :class:`~taichi_sph.initial_conditions.InitialState`, at rest."""
+        n, zeros = self.n, np.zeros_like(state.position)
+        self.load(
+            position=state.position,
+            velocity=zeros,
+            advection_velocity=zeros,
+            acceleration=zeros,
+            density=state.density,
+            rest_density=state.rest_density,
+            density_rate=np.zeros(n),
+            smoothing_length=state.smoothing_length,
+            mass=state.mass,
+            phase=state.phase.astype(np.int32),
+            particle_id=np.arange(n, dtype=np.int32),
+        )
+
     def load(self, **arrays: np.ndarray) -> None:
         """Copy numpy arrays (in initial order) into the fields."""
         for name, values in arrays.items():

@@ -83,9 +83,10 @@ def build_scheme(scheme: SchemeConfig, parameters: Parameters, gravity: float) -
     ``gravity`` (m s-2)."""
     dp = parameters.particle_spacing
     eos = TaitEquationOfState(parameters.reference_pressure, scheme.eos_exponent)
+    pair_smoothing_length = PairSmoothingLength(scheme.pair_smoothing_length == "mean")
     return SchemeTerms(
         eos=eos,
-        pair_smoothing_length=PairSmoothingLength(scheme.pair_smoothing_length == "mean"),
+        pair_smoothing_length=pair_smoothing_length,
         pressure_form=PRESSURE_FORMS[scheme.pressure_gradient](),
         momentum_pressure=MomentumPressure(
             parameters.background_pressure,
@@ -102,6 +103,8 @@ def build_scheme(scheme: SchemeConfig, parameters: Parameters, gravity: float) -
         density_diffusion=SamePhaseDensityDiffusion(scheme.density_diffusion, eos, gravity),
         xsph=XSPH(scheme.xsph_eps),
         shifting=FickianShifting(scheme.particle_shifting, dp),
-        shepard=ShepardFilter(scheme.shepard_interval, scheme.smoothing_length_factor),
+        shepard=ShepardFilter(
+            scheme.shepard_interval, scheme.smoothing_length_factor, pair_smoothing_length
+        ),
         time_step=StableTimeStep(scheme.courant_factor, scheme.force_time_step_factor, eos),
     )

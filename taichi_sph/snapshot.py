@@ -26,6 +26,29 @@ class Snapshot:
     boundary_x: np.ndarray
     boundary_z: np.ndarray
 
+    FLUID_FIELDS = ("position", "velocity", "density", "rest_density", "pressure", "mass", "phase")
+    """The fluid particles' fields a snapshot is made of."""
+
+    @classmethod
+    def of(cls, time: float, fluid: dict[str, np.ndarray], walls: np.ndarray) -> Snapshot:
+        """A snapshot from the :data:`FLUID_FIELDS` (initial particle order) and the wall
+        particles' positions (m, shape (n, 2)), at ``time`` (s)."""
+        walls = walls.astype(float)
+        return cls(
+            time=time,
+            x=fluid["position"][:, 0].astype(float),
+            z=fluid["position"][:, 1].astype(float),
+            u=fluid["velocity"][:, 0].astype(float),
+            w=fluid["velocity"][:, 1].astype(float),
+            density=fluid["density"].astype(float),
+            rest_density=fluid["rest_density"].astype(float),
+            pressure=fluid["pressure"].astype(float),
+            mass=fluid["mass"].astype(float),
+            phase=fluid["phase"].astype(np.int8),
+            boundary_x=walls[:, 0],
+            boundary_z=walls[:, 1],
+        )
+
     @property
     def dense(self) -> np.ndarray:
         """Which fluid particles are of the dense phase."""

@@ -5,9 +5,9 @@ The parts, each in its own module: the derived :mod:`~taichi_sph.parameters`, th
 :mod:`~taichi_sph.cases`, the fluid :mod:`~taichi_sph.particles` and their
 :mod:`~taichi_sph.neighbour_grid`, the :mod:`~taichi_sph.walls` models, the
 :mod:`~taichi_sph.scheme`'s terms, the :mod:`~taichi_sph.time_integration` and the
-:mod:`~taichi_sph.health` checks. The solver owns the three neighbour passes (forces;
-continuity with XSPH; the Shepard filter), so each pair is visited once per pass
-whatever terms are on, and the clock.
+:mod:`~taichi_sph.health` checks. The solver owns the two fused neighbour passes (the
+momentum equation; continuity with XSPH and the shifting gradient), in which every
+term and wall model adds its share of each pair, and the clock.
 
 The solver does no file I/O, printing or plotting: it exposes :meth:`Solver.step`,
 :meth:`Solver.settle`, :meth:`Solver.remove_gate`, :meth:`Solver.advance_to` and
@@ -24,7 +24,7 @@ import taichi as ti
 
 from . import runtime
 from .config import SimulationConfig
-from .continuity import density_rate, shepard_weights
+from .continuity import density_rate
 from .health import HEALTH_CHECK_INTERVAL, HealthMonitor, SimulationError
 from .initial_conditions import InitialState, build_initial_state
 from .neighbour_grid import PAIR_LOOP_BLOCK, FluidNeighbourhood, GridGeometry
@@ -32,7 +32,7 @@ from .parameters import derive
 from .particle_motion import xsph_correction
 from .particles import FluidParticles
 from .scheme import build_scheme
-from .smoothing_kernels import wendland_c2, wendland_c2_pair
+from .smoothing_kernels import wendland_c2_pair
 from .snapshot import Snapshot
 from .time_integration import MidpointIntegrator, settling_damping
 from .walls import WallContext, build_walls
@@ -63,14 +63,7 @@ class Solver:
             2.0 * parameters.max_smoothing_length,
             parameters.smoothing_length,
         )
-        self.neighbourhood = FluidNeighbourhood(
-            self.fluid,
-            self.geometry,
-            parameters.particle_spacing,
-            parameters.smoothing_length,
-            parameters.max_smoothing_length,
-            real,
-        )
+        self.neighbourhood = FluidNeighbourhood(self.fluid, self.geometry, parameters, real)
         self.walls = build_walls(
             self.state,
             WallContext(
@@ -78,13 +71,7 @@ class Solver:
             ),
         )
         self._continuity_walls = tuple(wall for wall in self.walls if wall.joins_continuity)
-        self.health = HealthMonitor(
-            self.fluid,
-            walls,
-            config.scheme.max_density_deviation,
-            parameters.max_smoothing_length,
-            real,
-        )
+        self.health = HealthMonitor(self.fluid, walls, config.scheme, parameters, real)
         self.integrator = MidpointIntegrator(self.fluid, self.neighbourhood, self.terms, real)
 
         self.time = 0.0
@@ -95,23 +82,9 @@ class Solver:
         self.settled_steps = 0
         """Damped settling steps taken (sets the damping schedule)."""
 
-        initial, n = self.state, self.n_fluid
-        zeros = np.zeros_like(initial.position)
-        self.fluid.load(
-            position=initial.position,
-            velocity=zeros,
-            advection_velocity=zeros,
-            acceleration=zeros,
-            density=initial.density,
-            rest_density=initial.rest_density,
-            density_rate=np.zeros(n),
-            smoothing_length=initial.smoothing_length,
-            mass=initial.mass,
-            phase=initial.phase.astype(np.int32),
-            particle_id=np.arange(n, dtype=np.int32),
-        )
+        self.fluid.load_at_rest(self.state)
         self.neighbourhood.widest_h[None] = max(
-            parameters.smoothing_length, float(initial.smoothing_length.max())
+            parameters.smoothing_length, float(self.state.smoothing_length.max())
         )
         self._sort_fluid()
         self.integrator.start(self)
@@ -148,9 +121,8 @@ class Solver:
         self._density_rate_and_xsph()
 
     def shepard_reinitialise(self) -> None:
-        """Shepard-filter the densities, same phase only (SCHEME.md "Density
-        re-initialisation")."""
-        self._shepard_reinitialise()
+        """Shepard-filter the densities (:class:`~taichi_sph.continuity.ShepardFilter`)."""
+        self.terms.shepard.reinitialise(self.fluid, self.neighbourhood.lists)
 
     @ti.kernel
     def _update_particles(self):
@@ -257,40 +229,6 @@ class Solver:
             if ti.static(self.terms.shifting.active):
                 self.fluid.concentration_gradient[i] = grad_c
             self.fluid.xsph_sum[i] = xsph
-
-    @ti.kernel
-    def _shepard_reinitialise(self):
-        # Shepard filter over same-phase neighbours only, i included (SCHEME.md "Density
-        # re-initialisation"): rho_i = sum m_j W_ij / sum (m_j/rho_j) W_ij.
-        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
-        for i in range(self.n_fluid):
-            x_i, h_i, phase_i = (
-                self.fluid.position[i],
-                self.fluid.smoothing_length[i],
-                self.fluid.phase[i],
-            )
-            # i itself first, then its listed neighbours of the same phase
-            numerator, denominator = shepard_weights(
-                self.fluid.mass[i], self.fluid.density[i], wendland_c2(0.0, h_i)
-            )
-            for k in range(self.neighbourhood.lists.count[i]):
-                j = self.neighbourhood.lists.neighbours[i, k]
-                if self.fluid.phase[j] == phase_i:
-                    r = (x_i - self.fluid.position[j]).norm()
-                    h_ij = self.terms.pair_smoothing_length.of(h_i, self.fluid.smoothing_length[j])
-                    num, den = shepard_weights(
-                        self.fluid.mass[j], self.fluid.density[j], wendland_c2(r, h_ij)
-                    )
-                    numerator += num
-                    denominator += den
-            self.fluid.scratch_density[i] = numerator / denominator
-        for i in range(self.n_fluid):
-            rho = self.fluid.scratch_density[i]
-            self.fluid.density[i] = rho
-            # h = eta sqrt(m/rho): the smoothing length follows the filtered density
-            self.fluid.smoothing_length[i] = self.terms.shepard.smoothing_length_factor * ti.sqrt(
-                self.fluid.mass[i] / rho
-            )
 
     # ------------------------------------------------------------- time loop
     def time_step(self) -> float:
@@ -413,24 +351,9 @@ class Solver:
     def snapshot(self) -> Snapshot:
         """Current particle state as numpy arrays (initial particle order)."""
         self.update_equation_of_state()
-        arrays = self.fluid.to_numpy(
-            ("position", "velocity", "density", "rest_density", "pressure", "mass", "phase")
-        )
-        boundary = np.concatenate([wall.positions() for wall in self.walls]).astype(float)
-        return Snapshot(
-            time=self.time,
-            x=arrays["position"][:, 0].astype(float),
-            z=arrays["position"][:, 1].astype(float),
-            u=arrays["velocity"][:, 0].astype(float),
-            w=arrays["velocity"][:, 1].astype(float),
-            density=arrays["density"].astype(float),
-            rest_density=arrays["rest_density"].astype(float),
-            pressure=arrays["pressure"].astype(float),
-            mass=arrays["mass"].astype(float),
-            phase=arrays["phase"].astype(np.int8),
-            boundary_x=boundary[:, 0],
-            boundary_z=boundary[:, 1],
-        )
+        fluid = self.fluid.to_numpy(Snapshot.FLUID_FIELDS)
+        walls = np.concatenate([wall.positions() for wall in self.walls])
+        return Snapshot.of(self.time, fluid, walls)
 
     @property
     def n_boundary(self) -> int:
