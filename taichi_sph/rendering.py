@@ -16,7 +16,9 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 
 from .config import ConfigError  # noqa: E402
 from .figures import require  # noqa: E402
+from .parameters import derive  # noqa: E402
 from .particle_kinds import ParticleKind  # noqa: E402
+from .result_dataset import config_attributes  # noqa: E402
 from .theory import BENJAMIN_MAX_DISSIPATION_DEPTH  # noqa: E402
 
 PHASE_COLOURS = {
@@ -103,21 +105,8 @@ def snapshot_figure(ds: xr.Dataset, t_star: float, colour: str = "phase") -> plt
 
 def frame_dataset(config, t_star: float, arrays: dict[str, np.ndarray]) -> xr.Dataset:
     """A one-snapshot dataset of particle arrays, enough for :func:`snapshot_figure`."""
-    case = config.case
     data = {name: (("snapshot", "particle"), values[None, :]) for name, values in arrays.items()}
-    attrs = {
-        "case": case.name,
-        "density_light": case.density_light,
-        "density_heavy": case.density_heavy,
-        "density_ratio": case.density_ratio,
-        "depth_ratio": case.depth_ratio,
-        "nx": case.nx,
-        "nz": case.nz,
-        "tank_length": case.tank_length,
-        "tank_depth": case.tank_depth,
-        "particle_spacing": case.particle_spacing,
-        "lock_depth": case.lock_depth,
-    }
+    attrs = config_attributes(config, derive(config))
     return xr.Dataset(data, coords={"snapshot": [t_star]}, attrs=attrs)
 
 

@@ -3,6 +3,7 @@ the dataset built from a run's records, and an atomic netCDF writer."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -16,7 +17,9 @@ import xarray as xr
 from . import __version__
 from .config import SimulationConfig
 from .diagnostics import DEPTH_COMMENT, FRONT_COMMENT, SPEED_COMMENT
+from .parameters import Parameters
 from .particle_kinds import FLAG_MEANINGS, FLAG_VALUES
+from .walls import unread_scheme_fields
 
 VARIABLES: dict[str, dict[str, str]] = {
     "t_star": {"long_name": "dimensionless time t sqrt(g'/H)", "units": "1"},
@@ -100,6 +103,15 @@ VARIABLES: dict[str, dict[str, str]] = {
     "particle_pressure": {"long_name": "particle pressure", "units": "Pa"},
     "particle_speed": {"long_name": "particle speed", "units": "m s-1"},
     "particle_density": {"long_name": "particle density", "units": "kg m-3"},
+    # study.nc: the axes and what each point of the study is
+    "density_ratio": {"long_name": "density ratio rho1/rho2", "units": "1"},
+    "resolution": {"long_name": "particles along the tank (nx)", "units": "1"},
+    "depth_ratio": {"long_name": "lock depth ratio D/H", "units": "1"},
+    "density_light": {"long_name": "light fluid rest density", "units": "kg m-3"},
+    "density_heavy": {"long_name": "heavy fluid rest density", "units": "kg m-3"},
+    "lock_depth": {"long_name": "depth D of the heavy fluid in the lock", "units": "m"},
+    "status": {"long_name": "run status", "units": "1"},
+    "run_id": {"long_name": "run file id (runs/<run_id>.nc)", "units": "1"},
 }
 
 PARTICLE_VARIABLES = (
@@ -111,6 +123,18 @@ PARTICLE_VARIABLES = (
     "particle_density",
 )
 """The per-particle snapshot variables (dimensions snapshot, particle)."""
+
+STUDY_VARIABLES = (
+    "density_ratio",
+    "resolution",
+    "depth_ratio",
+    "density_light",
+    "density_heavy",
+    "lock_depth",
+    "status",
+    "run_id",
+)
+"""The variables ``study.nc`` adds to the runs' (dimensions and what each point is)."""
 
 BIG_FIELDS = (
     "pressure",
@@ -174,44 +198,50 @@ def git_commit() -> str:
         return "unknown"
 
 
-def config_attributes(config: SimulationConfig, derived: dict[str, float]) -> dict:
-    """Global attributes: the whole configuration as JSON and each parameter by name."""
-    case, scheme, run = config.case, config.scheme, config.runtime
-    attrs = {
+DERIVED_ATTRIBUTES = (
+    "smoothing_length",
+    "alpha",
+    "reference_pressure",
+    "sound_speed",
+    "boundary_stiffness",
+    "reduced_gravity",
+    "time_scale",
+)
+""":class:`~taichi_sph.parameters.Parameters` written as attributes (SI units)."""
+CASE_PROPERTIES = ("density_ratio", "lock_depth", "nz", "particle_spacing")
+"""Derived :class:`~taichi_sph.config.CaseConfig` properties written as attributes."""
+
+
+def config_attributes(config: SimulationConfig, parameters: Parameters) -> dict:
+    """Global attributes: the whole configuration as JSON (``run_config_json``), every
+    scalar field of every section by name (the names of case and scheme as ``case``
+    and ``scheme``; booleans as 0/1; ``threads`` 0 for all cores), but the wall knobs
+    that the run's walls do not read, then :data:`CASE_PROPERTIES` and
+    :data:`DERIVED_ATTRIBUTES`. Fields that are ``None`` or lists are in the JSON only.
+    """
+    attrs: dict = {
         "Conventions": "CF-1.10",
-        "title": f"taichi-sph {case.name} run",
+        "title": f"taichi-sph {config.case.name} run",
         "source": f"taichi-sph {__version__}",
         "run_config_json": config.to_json(),
-        "case": case.name,
-        "density_light": case.density_light,
-        "density_heavy": case.density_heavy,
-        "density_ratio": case.density_ratio,
-        "depth_ratio": case.depth_ratio,
-        "lock_depth": case.lock_depth,
-        "lid": int(case.lid),
-        "tank_length": case.tank_length,
-        "tank_depth": case.tank_depth,
-        "gravity": case.gravity,
-        "kinematic_viscosity": case.kinematic_viscosity,
-        "nx": case.nx,
-        "nz": case.nz,
-        "particle_spacing": case.particle_spacing,
-        "sound_speed_factor": scheme.sound_speed_factor,
-        "boundary_beta": scheme.boundary_beta,
-        "boundary_kernel_normalisation": scheme.boundary_kernel_normalisation,
-        "boundary_force_form": scheme.boundary_force_form,
-        "wall_gap": scheme.wall_gap,
-        "xsph_eps": scheme.xsph_eps,
-        "shepard_interval": scheme.shepard_interval,
-        "settle_steps": scheme.settle_steps,
-        "scheme": scheme.name,
-        "arch": run.arch,
-        "precision": run.precision,
-        "threads": run.threads if run.threads is not None else 0,
-        "package_version": __version__,
-        "git_commit": git_commit(),
     }
-    attrs.update(derived)
+    unread = unread_scheme_fields(config)
+    for section in dataclasses.fields(config):
+        values = getattr(config, section.name)
+        for item in dataclasses.fields(values):
+            value = getattr(values, item.name)
+            if section.name == "scheme" and item.name in unread:
+                continue
+            if item.name == "threads" and value is None:
+                value = 0
+            if value is None or isinstance(value, tuple):
+                continue
+            attrs[section.name if item.name == "name" else item.name] = (
+                int(value) if isinstance(value, bool) else value
+            )
+    attrs.update({name: getattr(config.case, name) for name in CASE_PROPERTIES})
+    attrs.update({name: getattr(parameters, name) for name in DERIVED_ATTRIBUTES})
+    attrs.update(package_version=__version__, git_commit=git_commit())
     return attrs
 
 

@@ -179,21 +179,16 @@ def run(
     speeds = np.array([diag.front_speed(times, fronts[:, k], case.tank_depth) for k in range(2)])
     wall = duties.wall_seconds
     reduced_gravity = parameters.reduced_gravity
-    derived = {
-        "smoothing_length": parameters.smoothing_length,
-        "alpha": parameters.alpha,
-        "reference_pressure": parameters.reference_pressure,
-        "sound_speed": parameters.sound_speed,
-        "boundary_stiffness": parameters.boundary_stiffness,
-        "reduced_gravity": reduced_gravity,
-        "time_scale": time_scale,
-        "fluid_particles": solver.n_fluid,
-        "boundary_particles": solver.n_boundary,
-        "steps": solver.step_count,
-        "wall_time": wall,
-        "status": status,
-    }
-    attrs = config_attributes(config, derived)
+    attrs = config_attributes(config, parameters)
+    attrs.update(
+        {
+            "fluid_particles": solver.n_fluid,
+            "boundary_particles": solver.n_boundary,
+            "steps": solver.step_count,
+            "wall_time": wall,
+            "status": status,
+        }
+    )
     ds = build_run_dataset(config, record, attrs, speeds, time_scale, reduced_gravity)
     return RunResult(
         dataset=ds, status=status, steps=solver.step_count, wall_seconds=wall, checkpoint=saved

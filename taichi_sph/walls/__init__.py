@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from ..cases import case_of
+from ..config import SimulationConfig
 from .base import TankWalls, WallContext, WallLayout, WallParticles
 from .dummy import DummyWalls
 from .repulsive import RepulsiveWalls
@@ -23,6 +25,19 @@ WALL_MODELS: dict[str, type[WallParticles]] = {
     "dummy": DummyWalls,
 }
 """Wall models by ``SchemeConfig.wall_model``."""
+
+
+def unread_scheme_fields(config: SimulationConfig) -> set[str]:
+    """The wall knobs of :class:`~taichi_sph.config.SchemeConfig` that a run of
+    ``config`` does not read: other models' layout fields, and the repulsive
+    particles' force fields where there are none (no repulsive lines, no gate)."""
+    name = config.scheme.wall_model
+    others = [model for other, model in WALL_MODELS.items() if other != name]
+    unread = {field for model in others for field in model.LAYOUT_FIELDS}
+    has_lines = not WALL_MODELS[name].has_own_particles
+    if not (has_lines or case_of(config.case).has_gate):
+        unread |= set(RepulsiveWalls.FORCE_FIELDS)
+    return unread
 
 
 def build_walls(state: InitialState, context: WallContext) -> tuple[WallParticles, ...]:
@@ -44,4 +59,5 @@ __all__ = [
     "WallLayout",
     "WallParticles",
     "build_walls",
+    "unread_scheme_fields",
 ]

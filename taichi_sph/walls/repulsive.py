@@ -45,6 +45,14 @@ class RepulsiveWalls(WallParticles):
     """The repulsive boundary particles of a run: the model's lines and the gate."""
 
     has_own_particles = False
+    LAYOUT_FIELDS = ("wall_gap",)
+    FORCE_FIELDS = (
+        "boundary_beta",
+        "boundary_stiffness_factor",
+        "boundary_kernel_normalisation",
+        "boundary_force_form",
+    )
+    """The fields the force of the repulsive particles (lines or gate) reads."""
 
     @staticmethod
     def layout(config: SimulationConfig, parameters: Parameters) -> WallLayout:
