@@ -2,18 +2,21 @@
 static two-layer tank and a single-fluid tank (layout, time scale, diagnostics,
 report). Every other module asks the case instead of testing its name.
 
-A new case is one class here plus its name in :data:`taichi_sph.config.CASES`
-(a test checks that the two lists agree).
+A new case is one subclass of :class:`Case` here: :data:`CASE_CLASSES` finds it, and
+``CaseConfig.name`` accepts its name.
 """
 
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from .config import CaseConfig, ConfigError
+from .errors import ConfigError
+
+if TYPE_CHECKING:
+    from .config import CaseConfig
 
 
 class Case:
@@ -130,10 +133,8 @@ class Tank(Case):
         return math.sqrt(self.config.tank_depth / self.config.gravity)
 
 
-CASE_CLASSES: dict[str, type[Case]] = {
-    case.name: case for case in (LockExchange, StaticTwoLayer, Tank)
-}
-"""Every case by its ``CaseConfig.name``."""
+CASE_CLASSES: dict[str, type[Case]] = {case.name: case for case in Case.__subclasses__()}
+"""Every case by its ``CaseConfig.name`` (every subclass of :class:`Case`)."""
 
 
 def case_of(config: CaseConfig) -> Case:

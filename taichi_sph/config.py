@@ -14,21 +14,20 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any, get_args, get_origin, get_type_hints
 
-CASES = ("lock-exchange", "static", "tank")
+from .cases import CASE_CLASSES
+from .errors import ArchUnavailable, ConfigError
+
+__all__ = ["ArchUnavailable", "ConfigError"]
+
+CASES = tuple(CASE_CLASSES)
+"""Case names: one per class of :mod:`taichi_sph.cases`."""
 ARCHES = ("cpu", "cuda", "vulkan")
 PRECISIONS = ("f32", "f64")
 WALL_MODELS = ("repulsive", "dummy")
+"""Wall model names: each is a module of :mod:`taichi_sph.walls` (without Taichi here)."""
 MIN_NX = 20
 """Smallest accepted resolution: 20 x 2 particles, enough for a neighbour sum
 (a kernel support of 3 particle spacings) but far too coarse for physics."""
-
-
-class ConfigError(ValueError):
-    """A configuration value is missing, of the wrong type or impossible."""
-
-
-class ArchUnavailable(RuntimeError):
-    """The requested arch (e.g. ``cuda``) is not available on this machine."""
 
 
 def _require(condition: bool, message: str) -> None:

@@ -20,6 +20,7 @@ import numpy as np
 import xarray as xr
 
 from . import figures
+from .cases import CASE_CLASSES, Case
 from .config import ConfigError
 from .study import STUDY_DIMS, open_study
 from .theory import PAPER, shin_froude
@@ -142,32 +143,28 @@ def markdown_table(rows: list[Row]) -> str:
     return head + "\n".join(lines) + "\n"
 
 
+FIGURE_TITLES = {
+    "current_shapes": "Current shape at t* = 5.7 (Figs. 3, 10)",
+    "front_convergence": "Dense-front distance against t* (Fig. 9)",
+    "depth_and_froude": "Current depth and Froude number against D/H (Figs. 6, 7)",
+    "pressure_field": "Pressure at t* = 5.7 and departure from hydrostatic (Fig. 8)",
+    "static_interface": "Static two-layer tank: interface disturbance (Fig. 11)",
+}
+"""Title of each :mod:`taichi_sph.figures` function a case may ask for."""
+
+
+def _cases_of(ds: xr.Dataset) -> list[type[Case]]:
+    names = str(ds.attrs.get("case", "lock-exchange")).split(",")
+    return [CASE_CLASSES[name] for name in names if name in CASE_CLASSES]
+
+
 def _figures_for(ds: xr.Dataset) -> dict[str, tuple[str, object]]:
-    cases = str(ds.attrs.get("case", "lock-exchange"))
-    chosen: dict[str, tuple[str, object]] = {}
-    if "lock-exchange" in cases:
-        chosen["current_shapes"] = (
-            "Current shape at t* = 5.7 (Figs. 3, 10)",
-            figures.current_shapes,
-        )
-        chosen["front_convergence"] = (
-            "Dense-front distance against t* (Fig. 9)",
-            figures.front_convergence,
-        )
-        chosen["depth_and_froude"] = (
-            "Current depth and Froude number against D/H (Figs. 6, 7)",
-            figures.depth_and_froude,
-        )
-        chosen["pressure_field"] = (
-            "Pressure at t* = 5.7 and departure from hydrostatic (Fig. 8)",
-            figures.pressure_field,
-        )
-    if "static" in cases:
-        chosen["static_interface"] = (
-            "Static two-layer tank: interface disturbance (Fig. 11)",
-            figures.static_interface,
-        )
-    return chosen
+    """The figures the study's cases ask for (``Case.report_figures``), by name."""
+    return {
+        name: (FIGURE_TITLES[name], getattr(figures, name))
+        for case in _cases_of(ds)
+        for name in case.report_figures
+    }
 
 
 def study_subsets(ds: xr.Dataset) -> list[tuple[str, xr.Dataset]]:
@@ -207,7 +204,7 @@ def _part(label: str, ds: xr.Dataset, out: Path) -> Part:
         fig.savefig(png, dpi=110)
         plt.close(fig)
         drawn.append((title, png, ""))
-    rows = table_rows(ds) if "lock-exchange" in str(ds.attrs.get("case", "")) else []
+    rows = table_rows(ds) if any(case.report_table for case in _cases_of(ds)) else []
     return Part(label, rows, drawn)
 
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import taichi as ti
 
-from .config import ArchUnavailable, RuntimeConfig
+from .config import RuntimeConfig
+from .errors import ArchUnavailable
 
 _ARCHES = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
 _active: RuntimeConfig | None = None

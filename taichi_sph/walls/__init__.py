@@ -3,15 +3,17 @@ the gate under every model) and :mod:`.dummy` (Adami et al.'s dummy particles).
 
 A wall model is a :class:`~.base.WallParticles` subclass with a ``layout`` (its wall
 planes, the repulsive lines it needs and its own particles) and the pair sums of its
-particles; a new one is a module plus a line in :data:`WALL_MODELS` (and its name in
-``config.WALL_MODELS``, which a test checks against this table).
+particles. A new one is a module here, named for the model and naming its class
+``WALL_MODEL``, plus its name in ``config.WALL_MODELS``.
 """
 
 from __future__ import annotations
 
+from importlib import import_module
 from typing import TYPE_CHECKING
 
 from ..cases import case_of
+from ..config import WALL_MODELS as WALL_MODEL_NAMES
 from ..config import SimulationConfig
 from .base import TankWalls, WallContext, WallLayout, WallParticles
 from .dummy import DummyWalls
@@ -21,10 +23,9 @@ if TYPE_CHECKING:
     from ..initial_conditions import InitialState
 
 WALL_MODELS: dict[str, type[WallParticles]] = {
-    "repulsive": RepulsiveWalls,
-    "dummy": DummyWalls,
+    name: import_module(f"{__name__}.{name}").WALL_MODEL for name in WALL_MODEL_NAMES
 }
-"""Wall models by ``SchemeConfig.wall_model``."""
+"""Wall models by ``SchemeConfig.wall_model``: module ``walls/<name>.py``'s ``WALL_MODEL``."""
 
 
 def unread_scheme_fields(config: SimulationConfig) -> set[str]:

@@ -193,3 +193,6 @@ class DummyWalls(WallParticles):
                 if ti.static(self.terms.shifting.active):
                     grad_c += self.particle_spacing * self.particle_spacing * grad_w
         return rate + wall_rate, concentration_gradient + grad_c
+
+
+WALL_MODEL = DummyWalls

@@ -127,3 +127,6 @@ class RepulsiveWalls(WallParticles):
                     visc = self.terms.viscosity.pair(c_i, v_i, r_ib, r, rho_i)
                     total -= self.boundary_mass * visc * grad_w
         return total
+
+
+WALL_MODEL = RepulsiveWalls
