@@ -7,3 +7,9 @@ class ConfigError(ValueError):
 
 class ArchUnavailable(RuntimeError):
     """The requested arch (e.g. ``cuda``) is not available on this machine."""
+
+
+def require(condition: bool, message: str) -> None:
+    """Raise :class:`ConfigError` with ``message`` unless ``condition`` holds."""
+    if not condition:
+        raise ConfigError(message)

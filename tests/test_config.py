@@ -6,6 +6,7 @@ import math
 import pytest
 
 from taichi_sph.config import (
+    SCHEME_CHOICES,
     CaseConfig,
     ConfigError,
     OutputConfig,
@@ -77,3 +78,17 @@ def test_output_times_include_snapshots_and_end():
     output = OutputConfig(t_star_end=1.0, output_interval=0.3, snapshot_t_star=(0.45, 5.0))
     assert output.output_times() == [0.0, 0.3, 0.45, 0.6, 0.9, 1.0]
     assert output.snapshot_times() == [0.45]
+
+
+def test_option_vocabularies_are_the_ones_the_solver_knows():
+    # Each string option is validated in the configuration (no Taichi) and mapped to a
+    # term or a compile-time code in the solver's modules: the two lists must agree.
+    from taichi_sph.momentum import PRESSURE_FORMS
+    from taichi_sph.smoothing_kernels import BOUNDARY_W0
+    from taichi_sph.walls import WALL_MODELS
+    from taichi_sph.walls.repulsive import FORCE_FORMS
+
+    assert set(SCHEME_CHOICES["pressure_gradient"]) == set(PRESSURE_FORMS)
+    assert set(SCHEME_CHOICES["boundary_force_form"]) == set(FORCE_FORMS)
+    assert set(SCHEME_CHOICES["boundary_kernel_normalisation"]) == set(BOUNDARY_W0)
+    assert set(SCHEME_CHOICES["wall_model"]) == set(WALL_MODELS)
