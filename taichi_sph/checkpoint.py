@@ -242,6 +242,44 @@ def check_resumable(checkpoint: Checkpoint, config: SimulationConfig) -> None:
         )
 
 
+def resume_or_start(
+    folder: Path, config: SimulationConfig, resume: bool, strict: bool
+) -> tuple[Checkpoint | None, list[str]]:
+    """The checkpoint a run of ``config`` in ``folder`` continues from (``None``: start
+    from the beginning), and notes on what was passed over.
+
+    With ``resume``, the newest readable checkpoint is taken if it continues ``config``
+    exactly. ``strict`` (the command line) refuses what does not fit with a
+    :class:`ConfigError`: a checkpoint of another configuration, or checkpoints left
+    when ``resume`` was not asked for. Otherwise (a study's worker) such checkpoints
+    are set aside and deleted, so that stale ones never outrank the new run's.
+    """
+    notes: list[str] = []
+    if not resume:
+        if strict and step_files(folder):
+            raise ConfigError(
+                f"{folder} holds checkpoints of an earlier run: add --resume to continue "
+                "it, or delete the folder"
+            )
+        if not strict:
+            discard(folder)
+        return None, notes
+    problems: list[str] = []
+    found = latest_checkpoint(folder, problems)
+    notes += [f"skipped {problem}" for problem in problems]
+    if found is not None:
+        try:
+            check_resumable(found, config)
+        except ConfigError as error:
+            if strict:
+                raise
+            notes.append(f"not resumed: {error}")
+            found = None
+    if found is None and not strict:
+        discard(folder)
+    return found, notes
+
+
 def prune(folder: Path, keep: int) -> None:
     """Delete all but the newest ``keep`` periodic checkpoints."""
     for path in step_files(folder)[:-keep]:

@@ -19,13 +19,8 @@ from .interruption import stop_on_signals
 
 def main() -> int:
     with stop_on_signals() as stop:  # first, so a stop during start-up is not lost
-        from .checkpoint import (
-            CheckpointPolicy,
-            check_resumable,
-            discard,
-            latest_checkpoint,
-        )
-        from .config import ConfigError, SimulationConfig
+        from .checkpoint import CheckpointPolicy, resume_or_start
+        from .config import SimulationConfig
         from .result_dataset import write_dataset
         from .simulation import run
 
@@ -37,19 +32,11 @@ def main() -> int:
         resume = None
         if request.get("checkpoint"):
             policy = CheckpointPolicy(Path(request["checkpoint"]))
-            if request.get("resume", True):
-                problems: list[str] = []
-                resume = latest_checkpoint(policy.folder, problems)
-                for problem in problems:
-                    print(f"skipped {problem}", file=sys.stderr)
-                if resume is not None:
-                    try:
-                        check_resumable(resume, config)
-                    except ConfigError as error:
-                        print(f"not resumed: {error}", file=sys.stderr)
-                        resume = None
-            if resume is None:
-                discard(policy.folder)  # stale checkpoints must not outrank new ones
+            resume, notes = resume_or_start(
+                policy.folder, config, request.get("resume", True), strict=False
+            )
+            for note in notes:
+                print(note, file=sys.stderr)
             policy.folder.mkdir(parents=True, exist_ok=True)
         result = run(config, checkpoints=policy, resume=resume, stop=stop)
         write_dataset(result.dataset, sys.argv[1])

@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from taichi_sph.cli import main
+from taichi_sph.cli import build_parser, config_from_args, main
+from taichi_sph.config import scheme_preset
 from taichi_sph.result_dataset import read_config, write_dataset
 from taichi_sph.simulation import run
+from taichi_sph.study import load_study
 
 from .helpers import small_config
 
@@ -165,3 +167,47 @@ def test_run_with_the_improved_scheme_records_it(tmp_path, capsys):
     assert ds.attrs["scheme"] == "improved"
     scheme = read_config(ds).scheme
     assert scheme.wall_model == "dummy" and scheme.settle_steps == 0
+
+
+def test_set_reaches_any_field_by_the_road_of_a_study_file(tmp_path):
+    # --set goes through the same apply-and-validate road as a study file's values, so
+    # a command line and a study point with the same settings are the same run.
+    argv = [
+        "run",
+        "lock-exchange",
+        "--scheme",
+        "improved",
+        "--set",
+        "scheme.density_diffusion=0.1",
+        "--set",
+        "scheme.pressure_gradient=monaghan",
+        "--set",
+        "output.snapshot_t_star=[0.0, 1.0]",
+    ]
+    config = config_from_args(build_parser().parse_args(argv))
+    assert config.scheme == scheme_preset(
+        "improved", density_diffusion=0.1, pressure_gradient="monaghan"
+    )
+    assert config.output.snapshot_t_star == (0.0, 1.0)
+    study = tmp_path / "one.toml"
+    study.write_text(
+        '[base]\nscheme = { name = "improved", density_diffusion = 0.1, '
+        'pressure_gradient = "monaghan" }\noutput = { snapshot_t_star = [0.0, 1.0] }\n'
+    )
+    assert load_study(study).points[0].config == config
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [
+        ("scheme.nope=1", "unknown key(s) in 'scheme': nope"),
+        ("nodot=1", "expected SECTION.FIELD=VALUE"),
+        ("scheme.xsph_eps=2", "xsph_eps must lie in [0, 1]"),
+        ("case.nx=many", "case.nx must be int"),
+    ],
+)
+def test_a_bad_set_is_one_line(setting, message, one_line_error, tmp_path):
+    out = tmp_path / "never.nc"
+    assert main(["run", "lock-exchange", "--set", setting, "--out", str(out)]) == 2
+    assert message in one_line_error()
+    assert not out.exists()
