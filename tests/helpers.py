@@ -80,15 +80,16 @@ TINY = small_config(
 TINY_STEPS = 120
 
 
-def tiny_args(out: Path, *more: str) -> list[str]:
-    """``taichi-sph run`` arguments that make :data:`TINY`, writing ``out``."""
+def tiny_args(out: Path, *more: str, settle_steps: int = 60) -> list[str]:
+    """``taichi-sph run`` arguments that make :data:`TINY` (with ``settle_steps``
+    settling steps), writing ``out``."""
     return [
         "run",
         "lock-exchange",
         "--nx",
         "40",
         "--settle-steps",
-        "60",
+        str(settle_steps),
         "--t-star-end",
         "0.2",
         "--output-interval",

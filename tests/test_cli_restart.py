@@ -28,33 +28,16 @@ from .helpers import (
     tiny_args,
 )
 
-ARGS = [
-    "run",
-    "lock-exchange",
-    "--nx",
-    "40",
-    "--settle-steps",
-    "3000",
-    "--t-star-end",
-    "0.2",
-    "--output-interval",
-    "0.1",
-    "--snapshots",
-    "0,0.2",
-    "--checkpoint-every",
-    "100",
-    "--quiet",
-]
-"""About 3,100 steps of 160 particles: a few seconds, long enough to be stopped."""
-
 
 def args_with(out: Path, *more: str) -> list[str]:
-    return [*ARGS, "--out", str(out), *more]
+    """:data:`TINY` with 3,000 settling steps and a checkpoint every 100: about 3,100
+    steps of 160 particles, a few seconds, long enough to be stopped."""
+    return tiny_args(out, "--checkpoint-every", "100", *more, settle_steps=3000)
 
 
 @functools.cache
 def reference() -> xr.Dataset:
-    """The run of ARGS never stopped, as read back from its file."""
+    """The run of args_with never stopped, as read back from its file."""
     config = config_from_args(build_parser().parse_args(args_with(Path("unused.nc"))))
     with tempfile.TemporaryDirectory() as folder:
         path = write_dataset(run(config).dataset, Path(folder) / "reference.nc")
