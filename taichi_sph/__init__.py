@@ -10,7 +10,7 @@ The public API is loaded lazily::
 
 from importlib import import_module
 
-__version__ = "0.3.1"
+__version__ = "0.4.0"
 
 _API = {
     "SimulationConfig": "config",

@@ -1,6 +1,7 @@
 """Checkpoints: a run stopped at any step and resumed gives the same bits as one that
 never stopped; damaged checkpoints are detected; a full disk harms no earlier file."""
 
+import dataclasses
 import errno
 import pathlib
 
@@ -21,6 +22,9 @@ from taichi_sph.config import CheckpointConfig, ConfigError
 from taichi_sph.simulation import run
 
 from .helpers import TINY, TINY_STEPS, StopAtStep, assert_same_run
+
+OLD_CHECKPOINT = pathlib.Path(__file__).parent / "data" / "checkpoint_0.3.1_tiny_step90.npz"
+"""Written by version 0.3.1 (commit d8337c6) at step 90 of TINY."""
 
 
 def policy(folder: pathlib.Path, every: int = 0) -> CheckpointPolicy:
@@ -119,3 +123,20 @@ def test_the_wall_time_trigger_writes_checkpoints(tmp_path, monkeypatch):
     assert result.completed
     steps = [read_checkpoint(p).step for p in step_files(folder)]
     assert len(steps) == 2 and steps[-1] > 60
+
+
+def test_a_checkpoint_of_0_3_1_resumes_bit_for_bit(tiny_reference):
+    # 0.4.0 rearranged the solver into parts without changing a bit (the golden hashes)
+    # and kept the checkpoint keys and format, so it continues 0.3.1's checkpoints: this
+    # one was written by 0.3.1 at step 90 of TINY (after the gate was removed).
+    checkpoint = read_checkpoint(OLD_CHECKPOINT)
+    assert checkpoint.package_version == "0.3.1" and checkpoint.step == 90
+    resumed = run(TINY, resume=checkpoint)
+    assert resumed.completed and resumed.steps == TINY_STEPS
+    assert_same_run(resumed.dataset, tiny_reference)
+
+
+def test_a_checkpoint_of_another_version_is_refused():
+    checkpoint = dataclasses.replace(read_checkpoint(OLD_CHECKPOINT), package_version="0.3.0")
+    with pytest.raises(ConfigError, match="written by taichi-sph 0.3.0"):
+        check_resumable(checkpoint, TINY)
