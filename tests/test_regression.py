@@ -12,7 +12,7 @@ import pytest
 from taichi_sph.config import scheme_preset
 from taichi_sph.solver import Solver
 
-from .helpers import small_config
+from .helpers import TINY
 
 REFERENCE = Path(__file__).parent / "data" / "regression_small.json"
 REFERENCE_IMPROVED_0_2 = Path(__file__).parent / "data" / "regression_small_improved.json"
@@ -34,9 +34,7 @@ def small_run(scheme: str = "paper") -> dict[str, list[float]]:
     """s = 0.91, 40 x 4, f64, 1 thread: 60 settling steps (paper; the improved preset
     has none), gate removal, 0.2 s (Shepard steps included). ``scheme``: a key of
     :data:`STORED`."""
-    config = small_config(case={"nx": 40}, scheme={"settle_steps": 60}).replace(
-        runtime={"precision": "f64", "threads": 1}
-    )
+    config = TINY.replace(runtime={"precision": "f64", "threads": 1})
     preset, changes, _ = STORED[scheme]
     if preset != "paper":
         config = dataclasses.replace(config, scheme=scheme_preset(preset, **changes))
@@ -72,9 +70,7 @@ def test_results_are_bitwise_identical_across_runs_and_thread_counts():
     # stable and serial, and the only reductions are min/max: so the same input
     # gives the same bits, whatever the thread count.
     def positions(threads: int) -> bytes:
-        config = small_config(case={"nx": 40}, scheme={"settle_steps": 60}).replace(
-            runtime={"threads": threads}
-        )
+        config = TINY.replace(runtime={"threads": threads})
         solver = Solver(config)
         solver.settle()
         solver.remove_gate()

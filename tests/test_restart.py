@@ -8,9 +8,10 @@ import numpy as np
 from taichi_sph.config import scheme_preset
 from taichi_sph.solver import Solver
 
-from .helpers import small_config
+from .helpers import TINY
 
-CONFIG = small_config(case={"nx": 40}, scheme={"settle_steps": 60})
+CONFIG = TINY
+"""40 x 4, 60 settling steps: a Shepard step at 40, gate removal at 60."""
 
 
 def finish(solver: Solver) -> bytes:
