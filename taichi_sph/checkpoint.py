@@ -94,7 +94,11 @@ def step_files(folder: Path) -> list[Path]:
     """Periodic checkpoint files in ``folder``, oldest first."""
     if not folder.is_dir():
         return []
-    found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := _STEP_FILE.match(p.name))]
+    found = [
+        (int(m.group(1)), p)
+        for p in folder.iterdir()
+        if (m := _STEP_FILE.match(p.name)) and p.is_file()
+    ]
     return [p for _, p in sorted(found)]
 
 
@@ -168,12 +172,7 @@ def write_checkpoint(
     arrays["sha256"] = np.array(_digest(arrays))
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)
-    try:
-        return write_bytes_atomic(buffer.getvalue(), path)
-    except OSError as error:
-        raise OSError(
-            error.errno, f"cannot write checkpoint {path}: {error.strerror or error}"
-        ) from error
+    return write_bytes_atomic(buffer.getvalue(), path, "checkpoint ")
 
 
 def read_checkpoint(path: str | Path) -> Checkpoint:

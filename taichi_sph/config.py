@@ -177,7 +177,7 @@ class RuntimeConfig:
 
 
 MAX_OUTPUT_TIMES = 100_000
-"""Most output times a run may have (``t_star_end / output_interval``)."""
+"""Most output times a run may have, snapshot times included."""
 
 
 @dataclass(frozen=True)
@@ -213,9 +213,16 @@ class OutputConfig:
         _require(all(t >= 0 for t in self.snapshot_t_star), "snapshot times must be >= 0 (t*)")
         _require(self.profile_bin > 0, "profile_bin must be positive (m)")
         _require(
-            self.t_star_end / self.output_interval <= MAX_OUTPUT_TIMES,
-            f"t_star_end / output_interval must be at most {MAX_OUTPUT_TIMES} output times, "
+            self.t_star_end / self.output_interval < MAX_OUTPUT_TIMES,
+            f"t_star_end / output_interval must be below {MAX_OUTPUT_TIMES} (output times), "
             f"got {self.t_star_end / self.output_interval:g}",
+        )
+        _require(
+            len(self.snapshot_t_star) <= MAX_OUTPUT_TIMES
+            and len(self.output_times()) <= MAX_OUTPUT_TIMES,
+            f"at most {MAX_OUTPUT_TIMES} output times, snapshot times included, got "
+            f"{len(self.snapshot_t_star)} snapshot times besides the "
+            f"{self.t_star_end / self.output_interval:g} output intervals",
         )
 
     def output_times(self) -> list[float]:

@@ -212,7 +212,8 @@ def pressure_field(
     mesh = top.pcolormesh(ds.x, ds.z, one.pressure, shading="auto", cmap="viridis")
     fig.colorbar(mesh, ax=top, label="pressure (Pa)")
     deviation = one.pressure - hydro
-    limit = float(np.nanpercentile(np.abs(deviation), 98)) or 1.0
+    finite = np.abs(deviation.values[np.isfinite(deviation.values)])
+    limit = (float(np.percentile(finite, 98)) if finite.size else 0.0) or 1.0
     mesh = bottom.pcolormesh(
         ds.x, ds.z, deviation, shading="auto", cmap="RdBu_r", vmin=-limit, vmax=limit
     )

@@ -4,10 +4,12 @@ the dataset built from a run's records, and an atomic netCDF writer."""
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import os
+import secrets
+import shutil
 import subprocess
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -307,26 +309,56 @@ def build_run_dataset(
 
 
 def encoding_for(ds: xr.Dataset) -> dict:
-    """netCDF encoding: float32 + zlib for the big fields, int8 phases."""
+    """netCDF encoding: float32 + zlib for the big fields, int8 phases, and a Fletcher-32
+    checksum on every numeric variable, so that a damaged file fails when it is read."""
     encoding: dict = {}
+    for name, variable in ds.variables.items():
+        if variable.dtype.kind in "fiub":
+            encoding[name] = {"fletcher32": True}
     for name in ds.data_vars:
         if name in BIG_FIELDS:
-            encoding[name] = {"dtype": "float32", "zlib": True, "complevel": 4}
+            encoding[name].update(dtype="float32", zlib=True, complevel=4)
         if name == "particle_phase":
-            encoding[name] = {"dtype": "int8", "zlib": True, "_FillValue": -1}
+            encoding[name].update(dtype="int8", zlib=True, _FillValue=-1)
     return encoding
 
 
-def _atomic(path: Path, write) -> Path:
-    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it into place."""
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic(path: Path, write, what: str = "") -> Path:
+    """Call ``write(tmp)`` on a temporary file beside ``path`` (mode from the umask),
+    flush it to disk and rename it into place (flushing the folder too). A failed
+    write (a full disk, a quota, a file-size limit) raises ``OSError`` naming ``path``
+    (after ``what``, e.g. ``"checkpoint "``) and leaves whatever was at ``path`` before."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     try:
         write(tmp)
+        _fsync(tmp)
         os.replace(tmp, path)
+        _fsync(path.parent)
+    except RuntimeError as error:  # netCDF/HDF5 report a failed write so
+        tmp.unlink(missing_ok=True)
+        free = shutil.disk_usage(path.parent).free
+        raise OSError(
+            errno.EIO,
+            f"cannot write {what}{path}: {error} ({free / 1e6:.0f} MB free on its disk; or a "
+            "quota or a file-size limit)",
+        ) from error
+    except OSError as error:
+        tmp.unlink(missing_ok=True)
+        raise OSError(
+            error.errno, f"cannot write {what}{path}: {error.strerror or error}"
+        ) from error
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return path
 
@@ -339,17 +371,10 @@ def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> Path:
     )
 
 
-def dataset_bytes(ds: xr.Dataset) -> bytes:
-    """The netCDF-4 file of ``ds`` as bytes (written through a private temporary file)."""
-    with tempfile.TemporaryDirectory(prefix="taichi-sph-") as folder:
-        path = Path(folder) / "run.nc"
-        ds.to_netcdf(path, engine="netcdf4", encoding=encoding_for(ds))
-        return path.read_bytes()
-
-
-def write_bytes_atomic(data: bytes, path: str | os.PathLike) -> Path:
-    """Write a file's bytes atomically (temporary file, then rename)."""
-    return _atomic(Path(path), lambda tmp: Path(tmp).write_bytes(data))
+def write_bytes_atomic(data: bytes, path: str | os.PathLike, what: str = "") -> Path:
+    """Write a file's bytes atomically (temporary file, then rename; ``what`` names the
+    file in an error, e.g. ``"checkpoint "``)."""
+    return _atomic(Path(path), lambda tmp: Path(tmp).write_bytes(data), what)
 
 
 def read_config(ds: xr.Dataset) -> SimulationConfig:

@@ -20,6 +20,7 @@ from .checkpoint import Checkpoint, Checkpointer, CheckpointPolicy, check_resuma
 from .config import SimulationConfig
 from .health import SimulationError
 from .interruption import INTERRUPTED, Interrupted, StopRequest
+from .preflight import check_memory
 from .result_dataset import RunRecord, build_run_dataset, config_attributes
 from .snapshot import Snapshot, particle_arrays
 from .solver import Solver
@@ -122,6 +123,7 @@ def run(
     """
     case = config.case
     case_of(case).check_densities()
+    check_memory(config)
     x_edges, z_edges = diag.profile_edges(
         case.tank_length, case.tank_depth, config.output.profile_bin
     )

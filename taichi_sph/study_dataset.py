@@ -87,10 +87,45 @@ def _study_coordinates(study: Study, point: StudyPoint) -> dict[str, Any]:
     return where
 
 
+STALE = "stale: made with another configuration"
+"""Status of a point whose run file is of another configuration than the point's."""
+
+
+def _point_result(
+    path: Path, point: StudyPoint, failures: dict[str, str]
+) -> tuple[str, xr.Dataset | None]:
+    """A point's status and, if completed in the point's configuration, its data.
+
+    What the study run in progress said of a point without a run file (its worker
+    failed, or it did not start) ranks above any older file; a file of another
+    configuration is reported stale and its data left out; a file that cannot be read
+    whole (a checksum fails, it is truncated) is reported with its path.
+    """
+    if point.run_id in failures:
+        return failures[point.run_id], None
+    problem = run_file_problem(path, point.config)
+    if problem == "missing":
+        return "missing", None
+    if problem == OTHER_CONFIGURATION:
+        return STALE, None
+    if problem is not None and problem.startswith("unreadable"):
+        return f"failed: {problem}", None
+    with xr.open_dataset(path, engine="netcdf4") as ds:
+        if problem is not None:
+            return str(ds.attrs.get("status", "unknown")), None
+        piece = ds.drop_vars([v for v in PARTICLE_VARIABLES if v in ds])
+        piece = piece.drop_dims([d for d in ("snapshot", "particle") if d in piece.dims])
+        piece = piece.load()
+    piece.attrs = {}
+    return "completed", piece
+
+
 def write_study_dataset(
     study: Study, out_dir: Path, failures: dict[str, str] | None = None
 ) -> Path:
-    """Combine the study's run files into ``out_dir/study.nc`` (missing or failed: NaN)."""
+    """Combine the study's run files into ``out_dir/study.nc`` (missing, failed or stale:
+    NaN, with the reason in ``status``); ``failures`` are what the study run in progress
+    said of points it left without a run file."""
     from .result_dataset import write_dataset
 
     failures = failures or {}
@@ -112,26 +147,10 @@ def write_study_dataset(
         densities["density_light"][index] = point.config.case.density_light
         densities["density_heavy"][index] = point.config.case.density_heavy
         densities["lock_depth"][index] = point.config.case.lock_depth
-        path = runs_dir / f"{point.run_id}.nc"
-        if path.is_file():
-            try:
-                with xr.open_dataset(path, engine="netcdf4") as ds:
-                    status[index] = ds.attrs.get("status", "unknown")
-                    piece = ds.drop_vars([v for v in PARTICLE_VARIABLES if v in ds])
-                    piece = piece.drop_dims(
-                        [d for d in ("snapshot", "particle") if d in piece.dims]
-                    )
-                    piece = piece.load()
-            except (OSError, ValueError, RuntimeError) as error:
-                status[index] = f"failed: unreadable run file ({error})"
-                continue
-            if status[index] != "completed":
-                continue
-            piece.attrs = {}
+        status[index], piece = _point_result(runs_dir / f"{point.run_id}.nc", point, failures)
+        if piece is not None:
             piece = piece.reset_coords("time")  # differs between density ratios
             pieces.append(piece.expand_dims({d: [where[d]] for d in dims}))
-        elif point.run_id in failures:
-            status[index] = failures[point.run_id]
     if pieces:
         combined = xr.merge(pieces, join="outer", compat="no_conflicts", combine_attrs="drop")
         combined = combined.reindex({d: coords[d] for d in dims}).set_coords("time")
@@ -156,7 +175,8 @@ def write_study_dataset(
         "study": study.name,
         "case": ",".join(sorted({p.config.case.name for p in study.points})),
         "description": study.description,
-        "study_file": study.path.read_text(),
+        "study_file": study.text,
+        "study_file_sha256": study.sha256,
         "runs": len(study.points),
         "completed": int(np.sum(status == "completed")),
     }

@@ -3,6 +3,7 @@ format is described in :mod:`taichi_sph.study`)."""
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import os
 from dataclasses import dataclass
@@ -15,6 +16,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
+from .cases import case_of
 from .config import ConfigError, SimulationConfig
 
 STUDY_KEYS = {"description", "cost", "base", "axes", "extra"}
@@ -56,6 +58,14 @@ class Study:
     points: tuple[StudyPoint, ...]
     extra_axes: tuple[str, ...] = ()
     """Swept ``section.field`` names beyond density, nx and D/H: extra dimensions."""
+    text: str = ""
+    """The study file as it was read (what ``study.nc`` records, whatever happens to the
+    file later)."""
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of :attr:`text`, hex."""
+        return hashlib.sha256(self.text.encode()).hexdigest()
 
     @property
     def dims(self) -> tuple[str, ...]:
@@ -158,7 +168,8 @@ def load_study(name_or_path: str | os.PathLike) -> Study:
     """Read and validate a study (every point's configuration is built and checked)."""
     path = resolve_study(name_or_path)
     try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8"))
+        text = path.read_bytes().decode("utf-8")
+        data = tomllib.loads(text)
     except UnicodeDecodeError as error:
         raise ConfigError(
             f"{path}: not UTF-8 text ({error.reason} at byte {error.start})"
@@ -188,16 +199,26 @@ def load_study(name_or_path: str | os.PathLike) -> Study:
             raise ConfigError(f"{path}: axis {axis!r} must be a non-empty array")
     combos = [dict(zip(axes, combo, strict=True)) for combo in itertools.product(*axes.values())]
     combos += [dict(e) for e in extra]
-    points, seen = [], set()
+    points: list[StudyPoint] = []
+    seen: dict[str, StudyPoint] = {}
     for values in combos:
+        _refuse_list_values(values, path)
         try:
             config = SimulationConfig.from_dict(apply_values(base, values, str(path)))
+            case_of(config.case).check_densities()
         except ConfigError as error:
             raise ConfigError(f"{path}: {error}") from error
-        rid = make_run_id(config, values)
-        if rid not in seen:
-            seen.add(rid)
-            points.append(StudyPoint(run_id=rid, values=values, config=config))
+        point = StudyPoint(run_id=make_run_id(config, values), values=values, config=config)
+        earlier = seen.get(point.run_id)
+        if earlier is None:
+            seen[point.run_id] = point
+            points.append(point)
+        elif earlier.config != config:
+            raise ConfigError(
+                f"{path}: the points {_format_values(earlier.values)} and "
+                f"{_format_values(values)} differ but both make run {point.run_id} (its id "
+                "and study.nc keep the density ratio to 3 decimals and D/H to 2)"
+            )
     if not points:
         raise ConfigError(f"{path}: the study has no runs")
     extra_axes = sorted({axis for values in combos for axis in values} - set(BUILT_IN_AXES))
@@ -208,4 +229,19 @@ def load_study(name_or_path: str | os.PathLike) -> Study:
         cost=data.get("cost", ""),
         points=tuple(points),
         extra_axes=tuple(extra_axes),
+        text=text,
     )
+
+
+def _refuse_list_values(values: dict[str, Any], path: Path) -> None:
+    """A swept field takes one value per point (``density``: one pair)."""
+    for axis, value in values.items():
+        if axis != "density" and isinstance(value, (list, dict)):
+            raise ConfigError(
+                f"{path}: axis {axis!r} takes one number, string or boolean per point, "
+                f"got {value!r}"
+            )
+
+
+def _format_values(values: dict[str, Any]) -> str:
+    return "{" + ", ".join(f"{axis} = {value!r}" for axis, value in values.items()) + "}"

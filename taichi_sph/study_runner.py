@@ -19,10 +19,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import xarray as xr
+
 from .checkpoint import discard, folder_for
+from .errors import ConfigError
 from .interruption import INTERRUPTED, StopRequest
+from .locking import exclusive
+from .preflight import check_writable_folder, cores, remove_stale_temporaries
 from .study_dataset import OTHER_CONFIGURATION, run_file_problem, write_study_dataset
-from .study_file import StudyPoint, load_study
+from .study_file import Study, StudyPoint, load_study
 
 
 @dataclass(frozen=True)
@@ -36,6 +41,8 @@ class RunOutcome:
     netcdf: bytes
     resumed_from: int | None = None
     """Step of the checkpoint the run continued from, if any."""
+    file: str | None = None
+    """The run file the worker wrote beside its target (local runs; then no bytes)."""
 
 
 class Launcher:
@@ -46,13 +53,19 @@ class Launcher:
         self.stop = stop
         self._lock = threading.RLock()
         self._children: set[subprocess.Popen] = set()
+        self._halted = False
         if stop is not None:
             stop.add_listener(self.forward)
 
     @property
     def stopping(self) -> bool:
-        """True once a stop was requested."""
-        return self.stop is not None and self.stop.requested
+        """True once a stop was requested, or the study halted."""
+        return self._halted or (self.stop is not None and self.stop.requested)
+
+    def halt(self) -> None:
+        """Start no more runs (those running finish)."""
+        with self._lock:
+            self._halted = True
 
     def start(self, command: list[str]) -> subprocess.Popen | None:
         """Start ``command`` with piped standard streams; ``None`` when stopping."""
@@ -89,15 +102,18 @@ def execute_point(
     checkpoint: str | None = None,
     resume: bool = True,
     launcher: Launcher | None = None,
+    out: str | None = None,
 ) -> RunOutcome:
-    """Run one point in a fresh Python process and return its netCDF file as bytes.
+    """Run one point in a fresh Python process.
 
     Used by both executors (the local one and dask workers, even multi-threaded
-    ones), so every run has its own Taichi runtime and workers need no shared
-    disk: the caller writes the file. A child that crashes or is killed makes a
-    failed outcome with the reason, not a lost study. ``checkpoint`` is the
-    folder the worker checkpoints into (and, with ``resume``, continues from);
-    ``launcher`` (local runs) starts the process, or not once a study is stopping.
+    ones), so every run has its own Taichi runtime. A child that crashes or is killed
+    makes a failed outcome with the reason, not a lost study; it dies with the process
+    that started it. ``checkpoint`` is the folder the worker checkpoints into (and,
+    with ``resume``, continues from); ``launcher`` (local runs) starts the process, or
+    not once a study is stopping. ``out`` (local runs) is where the worker writes its
+    run file, beside the file's target, to be renamed into place; without it (dask
+    workers need no shared disk) the file comes back as bytes.
     """
     launcher = launcher if launcher is not None else Launcher()
     request = json.dumps(
@@ -108,36 +124,46 @@ def execute_point(
             "resume": resume,
         }
     )
+    if out is not None:
+        return _run_worker(run_id, request, Path(out), launcher, keep_file=True)
     with tempfile.TemporaryDirectory(prefix="taichi-sph-run-") as folder:
-        out = Path(folder) / f"{run_id}.nc"
-        child = launcher.start([sys.executable, "-m", "taichi_sph.worker", str(out)])
-        if child is None:
-            return RunOutcome(run_id, f"{INTERRUPTED} (not started)", 0.0, math.nan, b"")
-        try:
-            stdout, stderr = child.communicate(request)
-        finally:
-            launcher.finished(child)
-        lines = stdout.strip().splitlines()
-        stopped = child.returncode in (128 + signal.SIGINT, 128 + signal.SIGTERM)
-        if (child.returncode != 0 and not stopped) or not lines or not out.is_file():
-            if launcher.stopping:
-                return RunOutcome(run_id, INTERRUPTED, 0.0, math.nan, b"")
-            error = (stderr.strip().splitlines() or ["no output"])[-1]
-            how = (
-                f"killed by signal {-child.returncode}"
-                if child.returncode < 0
-                else f"exit code {child.returncode}"
-            )
-            return RunOutcome(run_id, f"failed: worker {how}: {error}", 0.0, math.nan, b"")
-        summary = json.loads(lines[-1])
-        return RunOutcome(
-            run_id,
-            summary["status"],
-            summary["wall_seconds"],
-            summary["froude_dense"],
-            out.read_bytes(),
-            summary.get("resumed_from"),
+        return _run_worker(run_id, request, Path(folder) / f"{run_id}.nc", launcher, False)
+
+
+def _run_worker(
+    run_id: str, request: str, out: Path, launcher: Launcher, keep_file: bool
+) -> RunOutcome:
+    command = [sys.executable, "-m", "taichi_sph.worker", str(out), str(os.getpid())]
+    child = launcher.start(command)
+    if child is None:
+        return RunOutcome(run_id, f"{INTERRUPTED} (not started)", 0.0, math.nan, b"")
+    try:
+        stdout, stderr = child.communicate(request)
+    finally:
+        launcher.finished(child)
+    lines = stdout.strip().splitlines()
+    stopped = child.returncode in (128 + signal.SIGINT, 128 + signal.SIGTERM)
+    if (child.returncode != 0 and not stopped) or not lines or not out.is_file():
+        out.unlink(missing_ok=True)
+        if launcher.stopping:
+            return RunOutcome(run_id, INTERRUPTED, 0.0, math.nan, b"")
+        error = (stderr.strip().splitlines() or ["no output"])[-1]
+        how = (
+            f"killed by signal {-child.returncode}"
+            if child.returncode < 0
+            else f"exit code {child.returncode}"
         )
+        return RunOutcome(run_id, f"failed: worker {how}: {error}", 0.0, math.nan, b"")
+    summary = json.loads(lines[-1])
+    return RunOutcome(
+        run_id,
+        summary["status"],
+        summary["wall_seconds"],
+        summary["froude_dense"],
+        b"" if keep_file else out.read_bytes(),
+        summary.get("resumed_from"),
+        str(out) if keep_file else None,
+    )
 
 
 @dataclass
@@ -179,37 +205,35 @@ def _submit_all(
     points: Iterable[StudyPoint],
     workers: int,
     threads: int,
-    scheduler: str | None,
+    client,
     on_outcome: Callable[[RunOutcome], None],
-    checkpoints: Callable[[StudyPoint], str | None],
+    runs_dir: Path,
     resume: bool,
-    stop: StopRequest | None,
+    launcher: Launcher,
 ) -> None:
     points = list(points)
     if not points:
         return
-    if scheduler is not None:
-        from dask.distributed import Client, as_completed
+    if client is not None:
+        from dask.distributed import as_completed
 
-        with Client(scheduler) as client:
-            futures = [
-                client.submit(
-                    execute_point,
-                    p.run_id,
-                    p.config.to_json(),
-                    threads,
-                    key=f"taichi-sph-{p.run_id}",
-                    pure=False,
-                )
-                for p in points
-            ]
-            for future in as_completed(futures):
-                on_outcome(future.result())
-                if stop is not None and stop.requested:
-                    client.cancel([f for f in futures if not f.done()])
-                    break
+        futures = [
+            client.submit(
+                execute_point,
+                p.run_id,
+                p.config.to_json(),
+                threads,
+                key=f"taichi-sph-{p.run_id}",
+                pure=False,
+            )
+            for p in points
+        ]
+        for future in as_completed(futures):
+            on_outcome(future.result())
+            if launcher.stopping:
+                client.cancel([f for f in futures if not f.done()])
+                break
         return
-    launcher = Launcher(stop)
     with ThreadPoolExecutor(max_workers=workers) as pool:  # each task spawns its own process
         ids = {
             pool.submit(
@@ -217,9 +241,10 @@ def _submit_all(
                 p.run_id,
                 p.config.to_json(),
                 threads,
-                checkpoints(p),
+                str(folder_for(_run_file(runs_dir, p.run_id)).resolve()),
                 resume,
                 launcher,
+                str(_partial_file(runs_dir, p.run_id)),
             ): p.run_id
             for p in points
         }
@@ -234,6 +259,45 @@ def _submit_all(
                 on_outcome(outcome)
 
 
+STUDY_LOCK = ".taichi-sph-study.lock"
+"""The lock file in a study folder, held by the one study that writes into it."""
+
+
+def _run_file(runs_dir: Path, run_id: str) -> Path:
+    return runs_dir / f"{run_id}.nc"
+
+
+def _partial_file(runs_dir: Path, run_id: str) -> Path:
+    """Where a local worker writes its run file, beside the target (renamed into place)."""
+    return runs_dir / f".{run_id}.nc.partial"
+
+
+def _dask_client(scheduler: str):
+    from dask.distributed import Client
+
+    try:
+        return Client(scheduler, timeout="20s")
+    except (OSError, ValueError, TypeError) as error:
+        raise ConfigError(f"--scheduler {scheduler!r}: cannot reach it ({error})") from error
+
+
+def _refuse_another_study(out_dir: Path, study: Study, force: bool) -> None:
+    """A folder holds one study: refuse another's (by name) unless ``force``."""
+    existing = out_dir / "study.nc"
+    if force or not existing.is_file():
+        return
+    try:
+        with xr.open_dataset(existing, engine="netcdf4") as ds:
+            other = ds.attrs.get("study")
+    except (OSError, ValueError, RuntimeError):
+        return  # unreadable: it is replaced
+    if other is not None and other != study.name:
+        raise ConfigError(
+            f"{out_dir} holds the results of study {other!r}, not {study.name!r}: give "
+            "another --out, or --force to replace them"
+        )
+
+
 def run_study(
     name_or_path: str | os.PathLike,
     out: str | os.PathLike | None = None,
@@ -245,28 +309,61 @@ def run_study(
 ) -> Path:
     """Run every point of a study and write ``OUT/runs/<run_id>.nc`` and ``OUT/study.nc``.
 
-    Completed run files are kept (resume) unless ``force``; other runs continue
-    from their checkpoints in ``OUT/runs/<run_id>.nc.checkpoint/`` (local runs
-    only: dask workers need no shared disk, so they do not checkpoint). Once
-    ``stop`` is requested no run is started and running ones are sent the
-    signal, so they checkpoint and end ``interrupted``. Returns the path of
-    ``study.nc``.
+    Completed run files of the same configuration are kept (resume) unless ``force``;
+    other runs continue from their checkpoints in ``OUT/runs/<run_id>.nc.checkpoint/``
+    (local runs only: dask workers need no shared disk, so they do not checkpoint).
+    One study at a time writes into a folder (:data:`STUDY_LOCK`; a second is refused
+    with :class:`~taichi_sph.locking.Busy`), and not into another study's folder. Once
+    ``stop`` is requested no run is started and running ones are sent the signal, so
+    they checkpoint and end ``interrupted``. A result that cannot be placed stops the
+    study from starting more runs; ``study.nc`` is written for what it has and an
+    ``OSError`` says which. Returns the path of ``study.nc``.
     """
-    from .result_dataset import write_bytes_atomic
-
     study = load_study(name_or_path)
     out_dir = Path(out) if out is not None else Path("results") / study.name
-    cores = os.cpu_count() or 1
     workers = max(1, min(workers or 1, len(study.points)))
-    threads = max(1, cores // workers)
+    threads = max(1, cores() // workers)
     runs_dir = out_dir / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        runs_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(f"cannot write to {runs_dir}: {error.strerror or error}") from error
+    check_writable_folder(runs_dir, "--out")
     reporter = StudyProgress(
         total=len(study.points), stream=sys.stderr if progress else io.StringIO()
     )
+    with exclusive(out_dir / STUDY_LOCK, f"study folder {out_dir}") as takeover:
+        if takeover is not None:
+            reporter.note(takeover)
+        _refuse_another_study(out_dir, study, force)
+        for point in study.points:
+            remove_stale_temporaries(_run_file(runs_dir, point.run_id))
+            remove_stale_temporaries(_partial_file(runs_dir, point.run_id))
+            _partial_file(runs_dir, point.run_id).unlink(missing_ok=True)
+        remove_stale_temporaries(out_dir / "study.nc")
+        client = _dask_client(scheduler) if scheduler is not None else None
+        try:
+            todo = _points_to_run(study, runs_dir, force, reporter)
+            failures, unplaced = _run_points(
+                todo, workers, threads, client, runs_dir, not force, stop, reporter
+            )
+        finally:
+            if client is not None:
+                client.close()
+        path = write_study_dataset(study, out_dir, failures)
+    if unplaced is not None:
+        raise unplaced
+    return path
+
+
+def _points_to_run(
+    study: Study, runs_dir: Path, force: bool, reporter: StudyProgress
+) -> list[StudyPoint]:
     todo = []
     for point in study.points:
-        problem = None if force else run_file_problem(runs_dir / f"{point.run_id}.nc", point.config)
+        problem = (
+            None if force else run_file_problem(_run_file(runs_dir, point.run_id), point.config)
+        )
         if force or problem is not None:
             if problem is not None and (
                 problem.startswith("unreadable") or problem == OTHER_CONFIGURATION
@@ -275,12 +372,51 @@ def run_study(
             todo.append(point)
         else:
             reporter.skipped(point.run_id)
+    return todo
+
+
+def _run_points(
+    todo: list[StudyPoint],
+    workers: int,
+    threads: int,
+    client,
+    runs_dir: Path,
+    resume: bool,
+    stop: StopRequest | None,
+    reporter: StudyProgress,
+) -> tuple[dict[str, str], OSError | None]:
+    """Run ``todo`` and place each result as it comes; returns the failures that left no
+    run file (by run id) and the error of a result that could not be placed."""
+    from .result_dataset import write_bytes_atomic
+
     failures: dict[str, str] = {}
+    unplaced: list[OSError] = []
+    launcher = Launcher(stop)
 
     def on_outcome(outcome: RunOutcome) -> None:
-        if outcome.netcdf:
-            write_bytes_atomic(outcome.netcdf, runs_dir / f"{outcome.run_id}.nc")
-            folder = folder_for(runs_dir / f"{outcome.run_id}.nc")
+        target = _run_file(runs_dir, outcome.run_id)
+        try:
+            if outcome.file is not None:
+                os.replace(outcome.file, target)
+            elif outcome.netcdf:
+                write_bytes_atomic(outcome.netcdf, target)
+        except OSError as error:
+            if outcome.file is not None:
+                Path(outcome.file).unlink(missing_ok=True)
+            failures[outcome.run_id] = f"failed: cannot place the run file ({error})"
+            unplaced.append(
+                OSError(
+                    error.errno,
+                    f"cannot place the result of {outcome.run_id} at {target} "
+                    f"({error.strerror or error}); no further run was started, and "
+                    "study.nc holds what the study has",
+                )
+            )
+            launcher.halt()
+            reporter.finished(outcome)
+            return
+        if outcome.file is not None or outcome.netcdf:
+            folder = folder_for(target)
             if outcome.status == "completed":
                 discard(folder)
             elif outcome.status != INTERRUPTED:
@@ -289,8 +425,5 @@ def run_study(
             failures[outcome.run_id] = outcome.status
         reporter.finished(outcome)
 
-    def checkpoint_folder(point: StudyPoint) -> str:
-        return str(folder_for(runs_dir / f"{point.run_id}.nc").resolve())
-
-    _submit_all(todo, workers, threads, scheduler, on_outcome, checkpoint_folder, not force, stop)
-    return write_study_dataset(study, out_dir, failures)
+    _submit_all(todo, workers, threads, client, on_outcome, runs_dir, resume, launcher)
+    return failures, (unplaced[0] if unplaced else None)

@@ -1,4 +1,4 @@
-"""One study run in its own Python process: ``python -m taichi_sph.worker OUT.nc``.
+"""One study run in its own Python process: ``python -m taichi_sph.worker OUT.nc PARENT``.
 
 Reads ``{"config": ..., "threads": N, "checkpoint": FOLDER or null, "resume": bool}``
 as JSON on standard input, runs the case (checkpointing into ``FOLDER`` and, with
@@ -7,17 +7,40 @@ configuration), writes the result file to ``OUT.nc`` and prints a one-line JSON
 summary (``status``, ``wall_seconds``, ``froude_dense``, ``resumed_from``). Each
 run gets a fresh Taichi runtime, and a run that crashes or is killed takes only
 this process with it. SIGINT/SIGTERM end the run after the current step with a
-checkpoint and ``status = "interrupted"``; the exit code is then 130 or 143.
+checkpoint and ``status = "interrupted"``; the exit code is then 130 or 143. The
+process dies with its parent (process ``PARENT``): a study killed outright leaves no
+run behind (it resumes from its last periodic checkpoint).
 """
 
+import ctypes
 import json
+import os
+import signal
 import sys
 from pathlib import Path
 
 from .interruption import stop_on_signals
 
+PR_SET_PDEATHSIG = 1
+"""Linux ``prctl`` option: the signal this process gets when its parent dies."""
+
+
+def die_with_parent(parent: int) -> None:
+    """SIGKILL this process when the one that started it (``parent``) dies, and at once
+    if it already has (Linux; elsewhere nothing is done)."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
+            return
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:
+        os.kill(os.getpid(), signal.SIGKILL)
+
 
 def main() -> int:
+    if len(sys.argv) > 2:
+        die_with_parent(int(sys.argv[2]))
     with stop_on_signals() as stop:  # first, so a stop during start-up is not lost
         from .checkpoint import CheckpointPolicy, resume_or_start
         from .config import SimulationConfig

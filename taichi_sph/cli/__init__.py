@@ -1,47 +1,45 @@
 """Command line: ``taichi-sph run | study | snapshot | report | bench``, one module per
-subcommand (its arguments and what it does).
+subcommand (its arguments and what it does), put together in :mod:`.app`.
 
-Bad input gets a one-line error and exit code 2; a run that goes unstable
-writes what it has and exits 1.
+Exit codes: 0 done; 1 a run or study that failed, or an error while writing (a full
+disk); 2 bad input or an environment problem found before a run starts (one line on
+standard error); 130 or 143 stopped by SIGINT or SIGTERM (continue with ``--resume``,
+or by running the same study again). Only the standard library is imported before
+``main`` has taken over SIGINT, so even an early Ctrl-C is one line.
 """
 
-from __future__ import annotations
-
-import argparse
+import signal
 import sys
-
-from ..config import ArchUnavailable, ConfigError
-from . import bench, report, run, snapshot, study
-from .common import EXIT_FAILED, EXIT_USAGE, Parser, one_line
-from .run import config_from_args
-
-COMMANDS = {"run": run, "study": study, "snapshot": snapshot, "report": report, "bench": bench}
-"""Each subcommand's module: ``add_parser(commands)`` and ``command(args) -> exit code``."""
+import threading
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``taichi-sph`` command line, one builder per subcommand."""
-    parser = Parser(prog="taichi-sph", description="Two-phase WCSPH lock-exchange solver (Taichi).")
-    commands = parser.add_subparsers(dest="command", required=True)
-    for module in COMMANDS.values():
-        module.add_parser(commands)
-    return parser
+def _interrupted(signum: int, frame: object) -> None:
+    print("taichi-sph: interrupted", file=sys.stderr)
+    raise SystemExit(128 + signum)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``taichi-sph`` console script."""
-    args = build_parser().parse_args(argv)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, _interrupted) if in_main_thread else None
     try:
-        return COMMANDS[args.command].command(args)
-    except (ConfigError, ArchUnavailable) as error:
-        print(f"taichi-sph: error: {one_line(error)}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("taichi-sph: interrupted", file=sys.stderr)
-        return 130
-    except OSError as error:  # e.g. a full disk: earlier results and checkpoints are intact
-        print(f"taichi-sph: error: {one_line(error)}", file=sys.stderr)
-        return EXIT_FAILED
+        from .app import main as run
+
+        return run(argv)
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGINT, previous)
 
 
-__all__ = ["build_parser", "config_from_args", "main"]
+def build_parser():
+    """The ``taichi-sph`` argument parser (:func:`.app.build_parser`)."""
+    from .app import build_parser as build
+
+    return build()
+
+
+def config_from_args(args):
+    """The configuration of parsed ``run`` arguments (:func:`.run.config_from_args`)."""
+    from .run import config_from_args as build
+
+    return build(args)

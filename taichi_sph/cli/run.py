@@ -183,21 +183,41 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
 
 
 def command(args: argparse.Namespace) -> int:
+    from .. import runtime
+    from ..checkpoint import folder_for
+    from ..locking import exclusive
+    from ..preflight import check_output_file, check_resources, check_writable_folder
+
+    config = config_from_args(args)
+    schedule = CheckpointConfig(
+        every_steps=args.checkpoint_every, every_seconds=60.0 * args.checkpoint_minutes
+    )
+    check_resources(config, "--threads")
+    check_output_file(args.out)
+    if args.frames is not None:
+        check_writable_folder(args.frames, "--frames")
+    check_writable(args.out)
+    check_writable_folder(folder_for(args.out), "--out")
+    runtime.init(config.runtime)  # an arch this machine lacks fails before the run
+    lock = args.out.with_name(f".{args.out.name}.lock")
+    with exclusive(lock, f"result file {args.out}") as takeover:
+        if takeover is not None:
+            print(f"taichi-sph: warning: {takeover}", file=sys.stderr)
+        return _run_locked(args, config, schedule)
+
+
+def _run_locked(
+    args: argparse.Namespace, config: SimulationConfig, schedule: CheckpointConfig
+) -> int:
     from ..checkpoint import CheckpointPolicy, discard, folder_for, resume_or_start
     from ..interruption import stop_on_signals
+    from ..preflight import remove_stale_temporaries
     from ..result_dataset import write_dataset
     from ..simulation import run
 
-    config = config_from_args(args)
-    policy = CheckpointPolicy(
-        folder_for(args.out),
-        CheckpointConfig(
-            every_steps=args.checkpoint_every, every_seconds=60.0 * args.checkpoint_minutes
-        ),
-    )
+    remove_stale_temporaries(args.out)
+    policy = CheckpointPolicy(folder_for(args.out), schedule)
     resume, notes = resume_or_start(policy.folder, config, args.resume, strict=True)
-    check_writable(args.out)
-    check_writable(policy.folder / "step.npz")
     for note in notes:  # only now: a refused command line prints one line
         print(f"taichi-sph: warning: {one_line(note)}", file=sys.stderr)
     if args.resume:
@@ -222,12 +242,7 @@ def command(args: argparse.Namespace) -> int:
             resume=resume,
             stop=stop,
         )
-        try:
-            path = write_dataset(result.dataset, args.out)
-        except OSError as error:
-            raise OSError(
-                error.errno, f"cannot write {args.out}: {error.strerror or error}"
-            ) from error
+        path = write_dataset(result.dataset, args.out)
     done = f"{result.status}: {path} ({result.steps} steps, {result.wall_seconds:.1f} s wall)"
     if result.interrupted:
         print(

@@ -37,6 +37,8 @@ def add_parser(commands) -> None:
 def command(args: argparse.Namespace) -> int:
     from ..rendering import save_snapshots
 
+    if args.run_file.is_dir():
+        raise ConfigError(f"{args.run_file} is a folder; give a run file (.nc)")
     if not args.run_file.is_file():
         raise ConfigError(f"{args.run_file} does not exist")
     out = args.out if args.out is not None else args.run_file.parent / "snapshots"
