@@ -43,7 +43,14 @@ from .study_file import (
     resolve_study,
     study_files,
 )
-from .study_runner import Launcher, RunOutcome, StudyProgress, execute_point, run_study
+from .study_runner import (
+    STUDY_LOCK,
+    Launcher,
+    RunOutcome,
+    StudyProgress,
+    execute_point,
+    run_study,
+)
 
 __all__ = [
     "AXIS_DIMENSIONS",
@@ -51,6 +58,7 @@ __all__ = [
     "OTHER_CONFIGURATION",
     "STUDY_DIMS",
     "STUDY_KEYS",
+    "STUDY_LOCK",
     "Launcher",
     "RunOutcome",
     "Study",

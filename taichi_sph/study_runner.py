@@ -14,7 +14,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable
-from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -234,29 +234,27 @@ def _submit_all(
                 client.cancel([f for f in futures if not f.done()])
                 break
         return
-    with ThreadPoolExecutor(max_workers=workers) as pool:  # each task spawns its own process
-        ids = {
-            pool.submit(
-                execute_point,
-                p.run_id,
-                p.config.to_json(),
+
+    def run_and_place(point: StudyPoint) -> None:
+        # in the pool's thread, so that a run's result is placed (or the study halted)
+        # before that thread starts the next run
+        try:
+            outcome = execute_point(
+                point.run_id,
+                point.config.to_json(),
                 threads,
-                str(folder_for(_run_file(runs_dir, p.run_id)).resolve()),
+                str(folder_for(_run_file(runs_dir, point.run_id)).resolve()),
                 resume,
                 launcher,
-                str(_partial_file(runs_dir, p.run_id)),
-            ): p.run_id
-            for p in points
-        }
-        pending: set[Future] = set(ids)
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                try:
-                    outcome = future.result()
-                except Exception as error:  # e.g. the child could not be started
-                    outcome = RunOutcome(ids[future], f"failed: {error}", 0.0, math.nan, b"")
-                on_outcome(outcome)
+                str(_partial_file(runs_dir, point.run_id)),
+            )
+        except Exception as error:  # e.g. the child could not be started
+            outcome = RunOutcome(point.run_id, f"failed: {error}", 0.0, math.nan, b"")
+        on_outcome(outcome)
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:  # each task spawns its own process
+        for future in [pool.submit(run_and_place, p) for p in points]:
+            future.result()
 
 
 STUDY_LOCK = ".taichi-sph-study.lock"
@@ -392,8 +390,13 @@ def _run_points(
     failures: dict[str, str] = {}
     unplaced: list[OSError] = []
     launcher = Launcher(stop)
+    placing = threading.Lock()
 
     def on_outcome(outcome: RunOutcome) -> None:
+        with placing:
+            place(outcome)
+
+    def place(outcome: RunOutcome) -> None:
         target = _run_file(runs_dir, outcome.run_id)
         try:
             if outcome.file is not None:
