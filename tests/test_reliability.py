@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from taichi_sph.checkpoint import folder_for, step_files
 from taichi_sph.cli import main
@@ -403,3 +405,32 @@ def test_an_early_ctrl_c_is_one_line(tmp_path):
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130
     assert "Traceback" not in err and "interrupted" in err
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    pairs=st.lists(
+        st.tuples(
+            st.sampled_from([976.0, 976.4, 97.6, 910.0, 910.3, 950.0, 1000.0]),
+            st.sampled_from([1000.0, 100.0, 1025.0]),
+        ),
+        min_size=1,
+        max_size=4,
+    )
+)
+def test_any_density_grid_gives_distinct_points_or_names_the_collision(tmp_path_factory, pairs):
+    # Whatever pairs a study sweeps, each point of study.nc is one configuration: the
+    # study loads with distinct run ids and distinct study coordinates, or is refused
+    # naming the collision (or the impossible pair).
+    axes = "density = [" + ", ".join(f"[{a}, {b}]" for a, b in pairs) + "]"
+    path = study_file(tmp_path_factory.mktemp("grid"), TINY_STUDY, axes)
+    try:
+        study = load_study(path)
+    except ConfigError as error:
+        assert any(why in str(error) for why in ("both make run", "must be below", "exceed"))
+        return
+    ids = [p.run_id for p in study.points]
+    configs = {p.run_id: p.config for p in study.points}
+    assert len(set(ids)) == len(ids) == len(configs)
+    ratios = [round(p.config.case.density_ratio, 3) for p in study.points]
+    assert len(set(ratios)) == len(ratios)
