@@ -24,14 +24,20 @@ from .particle_kinds import FLAG_MEANINGS, FLAG_VALUES
 from .walls import unread_scheme_fields
 
 VARIABLES: dict[str, dict[str, str]] = {
-    "t_star": {"long_name": "dimensionless time t sqrt(g'/H)", "units": "1"},
+    "t_star": {
+        "long_name": "dimensionless time t sqrt(g'/H)",
+        "units": "1",
+        "comment": "a dimensionless coordinate, not a CF time axis: the time in s since "
+        "the gate was removed is the auxiliary coordinate 'time'",
+    },
     "time": {"long_name": "time since gate removal", "units": "s"},
     "current": {"long_name": "gravity current (dense: along the bed; light: along the top)"},
-    "x": {"long_name": "horizontal position of profile cell centre", "units": "m"},
+    "x": {"long_name": "horizontal position of profile cell centre", "units": "m", "axis": "X"},
     "z": {
         "long_name": "height of profile cell centre above the bed",
         "units": "m",
         "positive": "up",
+        "axis": "Z",
     },
     "snapshot": {"long_name": "t* of stored particle states", "units": "1"},
     "particle": {"long_name": "particle index within a snapshot", "units": "1"},
@@ -112,8 +118,20 @@ VARIABLES: dict[str, dict[str, str]] = {
     "density_light": {"long_name": "light fluid rest density", "units": "kg m-3"},
     "density_heavy": {"long_name": "heavy fluid rest density", "units": "kg m-3"},
     "lock_depth": {"long_name": "depth D of the heavy fluid in the lock", "units": "m"},
-    "status": {"long_name": "run status", "units": "1"},
-    "run_id": {"long_name": "run file id (runs/<run_id>.nc)", "units": "1"},
+    "status": {"long_name": "run status"},
+    "run_id": {"long_name": "run file id (runs/<run_id>.nc)"},
+    "package_version": {"long_name": "taichi-sph version that made the run"},
+    "git_commit": {"long_name": "commit of taichi-sph's checkout that made the run"},
+    "steps": {
+        "long_name": "time steps the run took, settling included",
+        "units": "1",
+        "comment": "NaN where no run file of the point's configuration answers it",
+    },
+    "wall_time": {
+        "long_name": "wall time the run took, resumed parts included",
+        "units": "s",
+        "comment": "NaN where no run file of the point's configuration answers it",
+    },
 }
 
 PARTICLE_VARIABLES = (
@@ -224,7 +242,11 @@ def config_attributes(config: SimulationConfig, parameters: Parameters) -> dict:
     attrs: dict = {
         "Conventions": "CF-1.10",
         "title": f"taichi-sph {config.case.name} run",
-        "source": f"taichi-sph {__version__}",
+        "source": f"taichi-sph {__version__} (two-phase WCSPH, Taichi)",
+        "history": f"taichi-sph {__version__}: {config.case.name} run; configuration in "
+        "run_config_json (no time stamp, so identical runs give identical files)",
+        "references": "Shin, Dalziel & Linden (2004), J. Fluid Mech. 521, 1-34; "
+        "Benjamin (1968), J. Fluid Mech. 31, 209-248",
         "run_config_json": config.to_json(),
     }
     unread = unread_scheme_fields(config)
@@ -309,12 +331,17 @@ def build_run_dataset(
 
 
 def encoding_for(ds: xr.Dataset) -> dict:
-    """netCDF encoding: float32 + zlib for the big fields, int8 phases, and a Fletcher-32
-    checksum on every numeric variable, so that a damaged file fails when it is read."""
+    """netCDF encoding: float32 + zlib for the big fields, int8 phases, a Fletcher-32
+    checksum on every numeric variable (so that a damaged file fails when it is read),
+    strings as CF character arrays and no fill value on coordinates."""
     encoding: dict = {}
     for name, variable in ds.variables.items():
         if variable.dtype.kind in "fiub":
             encoding[name] = {"fletcher32": True}
+        elif variable.dtype.kind in "OUS":
+            encoding[name] = {"dtype": "S1"}
+        if name in ds.coords:
+            encoding.setdefault(name, {})["_FillValue"] = None
     for name in ds.data_vars:
         if name in BIG_FIELDS:
             encoding[name].update(dtype="float32", zlib=True, complevel=4)

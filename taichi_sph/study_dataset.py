@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from . import __version__
 from .config import SimulationConfig
 from .result_dataset import PARTICLE_VARIABLES, STUDY_VARIABLES, VARIABLES
 from .study_file import Study, StudyPoint, axis_dimension
@@ -91,10 +92,15 @@ STALE = "stale: made with another configuration"
 """Status of a point whose run file is of another configuration than the point's."""
 
 
+PROVENANCE = ("package_version", "git_commit", "steps", "wall_time")
+"""Run-file attributes that ``study.nc`` keeps per point, as variables."""
+
+
 def _point_result(
     path: Path, point: StudyPoint, failures: dict[str, str]
-) -> tuple[str, xr.Dataset | None]:
-    """A point's status and, if completed in the point's configuration, its data.
+) -> tuple[str, xr.Dataset | None, dict[str, Any]]:
+    """A point's status, its data if completed in the point's configuration, and the
+    provenance of the run file that answers it (empty if none does).
 
     What the study run in progress said of a point without a run file (its worker
     failed, or it did not start) ranks above any older file; a file of another
@@ -102,22 +108,23 @@ def _point_result(
     whole (a checksum fails, it is truncated) is reported with its path.
     """
     if point.run_id in failures:
-        return failures[point.run_id], None
+        return failures[point.run_id], None, {}
     problem = run_file_problem(path, point.config)
     if problem == "missing":
-        return "missing", None
+        return "missing", None, {}
     if problem == OTHER_CONFIGURATION:
-        return STALE, None
+        return STALE, None, {}
     if problem is not None and problem.startswith("unreadable"):
-        return f"failed: {problem}", None
+        return f"failed: {problem}", None, {}
     with xr.open_dataset(path, engine="netcdf4") as ds:
+        provenance = {name: ds.attrs[name] for name in PROVENANCE if name in ds.attrs}
         if problem is not None:
-            return str(ds.attrs.get("status", "unknown")), None
+            return str(ds.attrs.get("status", "unknown")), None, provenance
         piece = ds.drop_vars([v for v in PARTICLE_VARIABLES if v in ds])
         piece = piece.drop_dims([d for d in ("snapshot", "particle") if d in piece.dims])
         piece = piece.load()
     piece.attrs = {}
-    return "completed", piece
+    return "completed", piece, provenance
 
 
 def write_study_dataset(
@@ -139,6 +146,12 @@ def write_study_dataset(
     densities = {
         name: np.full(shape, np.nan) for name in ("density_light", "density_heavy", "lock_depth")
     }
+    provenance = {
+        "package_version": np.full(shape, "", dtype=object),
+        "git_commit": np.full(shape, "", dtype=object),
+        "steps": np.full(shape, np.nan),
+        "wall_time": np.full(shape, np.nan),
+    }
     pieces = []
     for point in study.points:
         where = where_of[point.run_id]
@@ -147,7 +160,9 @@ def write_study_dataset(
         densities["density_light"][index] = point.config.case.density_light
         densities["density_heavy"][index] = point.config.case.density_heavy
         densities["lock_depth"][index] = point.config.case.lock_depth
-        status[index], piece = _point_result(runs_dir / f"{point.run_id}.nc", point, failures)
+        status[index], piece, made = _point_result(runs_dir / f"{point.run_id}.nc", point, failures)
+        for name, value in made.items():
+            provenance[name][index] = value
         if piece is not None:
             piece = piece.reset_coords("time")  # differs between density ratios
             pieces.append(piece.expand_dims({d: [where[d]] for d in dims}))
@@ -160,18 +175,24 @@ def write_study_dataset(
                     combined[name].attrs = dict(variable.attrs)
     else:
         combined = xr.Dataset(coords={d: coords[d] for d in dims})
-    for name, values in densities.items():
-        combined[name] = (dims, values)
+    for name, values in {**densities, **provenance}.items():
+        combined[name] = (dims, values.astype(str) if values.dtype == object else values)
     combined["status"] = (dims, status.astype(str))
     combined["run_id"] = (dims, run_ids.astype(str))
-    for name in STUDY_VARIABLES:
+    for name in (*STUDY_VARIABLES, *PROVENANCE):
         combined[name].attrs.update(VARIABLES[name])
     for axis in study.extra_axes:
         name = axis_dimension(axis)
-        combined[name].attrs.update(long_name=f"swept configuration field {axis}", units="1")
+        combined[name].attrs.update(long_name=f"swept configuration field {axis}")
+        if combined[name].dtype.kind in "fiub":
+            combined[name].attrs.update(units="1")
+    versions = sorted({str(v) for v in provenance["package_version"].ravel() if v})
     combined.attrs = {
         "Conventions": "CF-1.10",
         "title": f"taichi-sph study {study.name}",
+        "source": f"taichi-sph {__version__}; runs by " + (", ".join(versions) or "none"),
+        "history": f"taichi-sph {__version__}: study {study.name} combined from its run "
+        "files (their provenance in package_version, git_commit, steps, wall_time)",
         "study": study.name,
         "case": ",".join(sorted({p.config.case.name for p in study.points})),
         "description": study.description,

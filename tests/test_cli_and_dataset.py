@@ -95,11 +95,9 @@ def test_dataset_follows_the_contract(tiny_run, tmp_path):
         "particle_speed",
     ):
         assert name in ds, name
-    for name, variable in ds.variables.items():
-        if name in ("current",):
-            continue
+    for name, variable in ds.variables.items():  # CF: no units on strings
         assert "long_name" in variable.attrs, name
-        assert "units" in variable.attrs, name
+        assert ("units" in variable.attrs) == (variable.dtype.kind in "fiu"), name
     assert ds.pressure.dims == ("t_star", "z", "x")
     assert ds.front_position.dims == ("current", "t_star")
     assert list(ds.current.values) == ["dense", "light"]

@@ -110,10 +110,11 @@ def test_runs_of_different_resolutions_combine_on_shared_coordinates(tmp_path):
         ds.kinetic_energy.sel(density_ratio=0.91, resolution=60, depth_ratio=1.0).values,
     )
     assert ds.froude_number.sel(current="dense", depth_ratio=1.0).to_pandas().shape == (2, 2)
-    # DATASET.md: units and long_name on every variable, in the study file too
+    # DATASET.md: a long_name on every variable and units on every number, in the study
+    # file too (CF: strings have no units)
     for name, variable in ds.variables.items():
-        if name != "current":
-            assert "long_name" in variable.attrs and "units" in variable.attrs, name
+        assert "long_name" in variable.attrs, name
+        assert ("units" in variable.attrs) == (variable.dtype.kind in "fiu"), name
     assert ds.front_position.attrs["comment"] == run_file.front_position.attrs["comment"]
 
 
@@ -181,7 +182,10 @@ def test_dask_cluster_gives_the_same_study_file_as_the_local_pool(tmp_path):
                 path, out=tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False
             )
         ).load()
-    xr.testing.assert_identical(local, remote.assign_attrs(local.attrs))
+    # the same data; only the wall time each run took differs
+    xr.testing.assert_identical(
+        local.drop_vars("wall_time"), remote.drop_vars("wall_time").assign_attrs(local.attrs)
+    )
 
 
 @pytest.mark.parametrize(
