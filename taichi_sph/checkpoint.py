@@ -39,12 +39,6 @@ _IGNORED_RUNTIME = ("threads", "offline_cache")
 """Runtime settings a run may resume with changed (they do not change results on CPU)."""
 
 
-RESUMABLE_VERSIONS = ("0.3.1",)
-"""Earlier versions whose checkpoints this one continues bit for bit: 0.3.1, whose
-results 0.4.0 reproduces to the bit (tests/test_bitwise_golden.py) with the same
-checkpoint keys and format. Checkpoints of any other version are refused."""
-
-
 class CheckpointError(RuntimeError):
     """A checkpoint file is unreadable, truncated or corrupt; the message names it."""
 
@@ -228,10 +222,11 @@ def _comparable(config_json: str) -> dict:
 
 def check_resumable(checkpoint: Checkpoint, config: SimulationConfig) -> None:
     """Raise :class:`ConfigError` unless ``checkpoint`` continues exactly ``config``."""
-    if checkpoint.package_version not in (__version__, *RESUMABLE_VERSIONS):
+    if checkpoint.package_version != __version__:
         raise ConfigError(
             f"{checkpoint.path} was written by taichi-sph {checkpoint.package_version}, "
-            f"this is {__version__}; it cannot be resumed bit for bit"
+            f"this is {__version__}; it cannot be resumed (the diagnostics it carries may "
+            "be defined otherwise)"
         )
     old, new = _comparable(checkpoint.config_json), _comparable(config.to_json())
     if old != new:

@@ -195,6 +195,9 @@ class OutputConfig:
         output time; values past ``t_star_end`` are dropped).
     profile_bin:
         Cell size of the fixed profile grid, m (0.01).
+    snapshot_every:
+        Also store a particle state every this many ``t*`` from 0 (for movies and
+        animations); ``None``: only at ``snapshot_t_star``.
 
     At most :data:`MAX_OUTPUT_TIMES` output times are allowed.
     """
@@ -203,6 +206,7 @@ class OutputConfig:
     output_interval: float = 0.05
     snapshot_t_star: tuple[float, ...] = (0.0, 2.55, 4.95, 5.7)
     profile_bin: float = 0.01
+    snapshot_every: float | None = None
 
     def __post_init__(self) -> None:
         _require(self.t_star_end > 0, f"t_star_end must be positive, got {self.t_star_end}")
@@ -212,6 +216,12 @@ class OutputConfig:
         )
         _require(all(t >= 0 for t in self.snapshot_t_star), "snapshot times must be >= 0 (t*)")
         _require(self.profile_bin > 0, "profile_bin must be positive (m)")
+        _require(
+            self.snapshot_every is None
+            or self.t_star_end / MAX_OUTPUT_TIMES < self.snapshot_every <= self.t_star_end,
+            f"snapshot_every must lie in (t_star_end / {MAX_OUTPUT_TIMES}, t_star_end], "
+            f"got {self.snapshot_every}",
+        )
         _require(
             self.t_star_end / self.output_interval < MAX_OUTPUT_TIMES,
             f"t_star_end / output_interval must be below {MAX_OUTPUT_TIMES} (output times), "
@@ -230,12 +240,17 @@ class OutputConfig:
         count = math.floor(self.t_star_end / self.output_interval + 1e-9)
         times = {round(k * self.output_interval, 10) for k in range(count + 1)}
         times.add(round(self.t_star_end, 10))
-        times.update(round(t, 10) for t in self.snapshot_t_star if t <= self.t_star_end)
+        times.update(self.snapshot_times())
         return sorted(times)
 
     def snapshot_times(self) -> list[float]:
-        """Snapshot times within the run, in t*."""
-        return sorted({round(t, 10) for t in self.snapshot_t_star if t <= self.t_star_end})
+        """Snapshot times within the run, in t*: ``snapshot_t_star`` and the multiples of
+        ``snapshot_every``."""
+        times = {round(t, 10) for t in self.snapshot_t_star if t <= self.t_star_end}
+        if self.snapshot_every is not None:
+            count = math.floor(self.t_star_end / self.snapshot_every + 1e-9)
+            times.update(round(k * self.snapshot_every, 10) for k in range(count + 1))
+        return sorted(times)
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .smoothing_kernels import wendland_c2_np
+
 FRONT_THRESHOLD = 0.5
 """A column belongs to a current when its layer is at least this many particle
 spacings thick (half a particle's volume over a column one spacing wide)."""
@@ -127,31 +129,54 @@ def fronts_and_depths(
     return (fronts[0], fronts[1]), (depths[0], depths[1])
 
 
-def cell_fields(
+PROFILE_COMMENT = (
+    "SPH interpolation at the cell centre x: sum_j q_j V_j W(|x - x_j|, h_j) / "
+    "sum_j V_j W(|x - x_j|, h_j) over the fluid particles j (Wendland C2, V = m/rho, "
+    "h_j the particle's smoothing length; Shepard-normalised, so a uniform field is "
+    "reproduced exactly); NaN where no particle is within 2 h_j of the centre"
+)
+"""How the gridded profiles (pressure, dense fraction) are made from the particles."""
+
+
+def kernel_profiles(
     x: np.ndarray,
     z: np.ndarray,
     volume: np.ndarray,
     dense: np.ndarray,
     pressure: np.ndarray,
-    x_edges: np.ndarray,
-    z_edges: np.ndarray,
+    smoothing_length: np.ndarray,
+    x_centres: np.ndarray,
+    z_centres: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Mean pressure (Pa) and dense volume fraction in each profile cell, shape (nz, nx).
-
-    Cells holding no particle are NaN.
-    """
-    ix, inside_x = _bin_index(x, x_edges)
-    iz, inside_z = _bin_index(z, z_edges)
-    inside = inside_x & inside_z
-    nx, nz = len(x_edges) - 1, len(z_edges) - 1
-    cell = iz[inside] * nx + ix[inside]
-    count = np.bincount(cell, minlength=nx * nz)
-    p_sum = np.bincount(cell, weights=pressure[inside], minlength=nx * nz)
-    v_all = np.bincount(cell, weights=volume[inside], minlength=nx * nz)
-    v_dense = np.bincount(cell, weights=np.where(dense, volume, 0.0)[inside], minlength=nx * nz)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean_p = np.where(count > 0, p_sum / np.maximum(count, 1), np.nan)
-        fraction = np.where(v_all > 0, v_dense / np.where(v_all > 0, v_all, 1.0), np.nan)
+    """Pressure (Pa) and dense volume fraction at the centres of a uniform profile grid,
+    shape (nz, nx), interpolated with the SPH kernel (:data:`PROFILE_COMMENT`)."""
+    nx, nz = len(x_centres), len(z_centres)
+    dx = float(x_centres[1] - x_centres[0]) if nx > 1 else 1.0
+    dz = float(z_centres[1] - z_centres[0]) if nz > 1 else 1.0
+    h = np.broadcast_to(np.asarray(smoothing_length, dtype=float), x.shape)
+    reach = 2.0 * float(h.max()) if h.size else 0.0
+    near_x, near_z = np.rint((x - x_centres[0]) / dx), np.rint((z - z_centres[0]) / dz)
+    weight = np.zeros(nx * nz)
+    pressure_sum = np.zeros(nx * nz)
+    dense_sum = np.zeros(nx * nz)
+    dense_volume = np.where(dense, volume, 0.0)
+    for di in range(-int(np.ceil(reach / dx)), int(np.ceil(reach / dx)) + 1):
+        for dk in range(-int(np.ceil(reach / dz)), int(np.ceil(reach / dz)) + 1):
+            i, k = (near_x + di).astype(int), (near_z + dk).astype(int)
+            on_grid = (i >= 0) & (i < nx) & (k >= 0) & (k < nz)
+            i, k = i[on_grid], k[on_grid]
+            r = np.hypot(x[on_grid] - x_centres[i], z[on_grid] - z_centres[k])
+            w = wendland_c2_np(r, h[on_grid])
+            node = k * nx + i
+            weight += np.bincount(node, weights=volume[on_grid] * w, minlength=nx * nz)
+            pressure_sum += np.bincount(
+                node, weights=pressure[on_grid] * volume[on_grid] * w, minlength=nx * nz
+            )
+            dense_sum += np.bincount(node, weights=dense_volume[on_grid] * w, minlength=nx * nz)
+    reached = weight > 0
+    safe = np.where(reached, weight, 1.0)
+    mean_p = np.where(reached, pressure_sum / safe, np.nan)
+    fraction = np.where(reached, dense_sum / safe, np.nan)
     return mean_p.reshape(nz, nx), fraction.reshape(nz, nx)
 
 

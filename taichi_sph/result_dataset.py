@@ -18,7 +18,7 @@ import xarray as xr
 
 from . import __version__
 from .config import SimulationConfig
-from .diagnostics import DEPTH_COMMENT, FRONT_COMMENT, SPEED_COMMENT
+from .diagnostics import DEPTH_COMMENT, FRONT_COMMENT, PROFILE_COMMENT, SPEED_COMMENT
 from .parameters import Parameters
 from .particle_kinds import FLAG_MEANINGS, FLAG_VALUES
 from .walls import unread_scheme_fields
@@ -57,13 +57,14 @@ VARIABLES: dict[str, dict[str, str]] = {
         "comment": "dense-particle volume (m/rho) per column width",
     },
     "pressure": {
-        "long_name": "mean particle pressure in each profile cell",
+        "long_name": "pressure at the profile cell centres",
         "units": "Pa",
-        "comment": "NaN where a cell holds no fluid particle",
+        "comment": PROFILE_COMMENT,
     },
     "dense_fraction": {
-        "long_name": "dense share of fluid volume in each profile cell",
+        "long_name": "dense share of fluid volume at the profile cell centres",
         "units": "1",
+        "comment": PROFILE_COMMENT + "; q_j is 1 for a dense particle, 0 for a light one",
     },
     "bed_pressure": {
         "long_name": "pressure on the bed",
@@ -110,7 +111,19 @@ VARIABLES: dict[str, dict[str, str]] = {
     },
     "particle_pressure": {"long_name": "particle pressure", "units": "Pa"},
     "particle_speed": {"long_name": "particle speed", "units": "m s-1"},
+    "particle_u": {"long_name": "particle velocity, horizontal component", "units": "m s-1"},
+    "particle_w": {"long_name": "particle velocity, vertical component", "units": "m s-1"},
     "particle_density": {"long_name": "particle density", "units": "kg m-3"},
+    "particle_mass": {
+        "long_name": "particle mass per unit width",
+        "units": "kg m-1",
+        "comment": "NaN for wall particles",
+    },
+    "particle_smoothing_length": {
+        "long_name": "particle smoothing length",
+        "units": "m",
+        "comment": "NaN for wall particles; W has support 2 h (Wendland C2)",
+    },
     # study.nc: the axes and what each point of the study is
     "density_ratio": {"long_name": "density ratio rho1/rho2", "units": "1"},
     "resolution": {"long_name": "particles along the tank (nx)", "units": "1"},
@@ -140,7 +153,11 @@ PARTICLE_VARIABLES = (
     "particle_phase",
     "particle_pressure",
     "particle_speed",
+    "particle_u",
+    "particle_w",
     "particle_density",
+    "particle_mass",
+    "particle_smoothing_length",
 )
 """The per-particle snapshot variables (dimensions snapshot, particle)."""
 
@@ -156,15 +173,10 @@ STUDY_VARIABLES = (
 )
 """The variables ``study.nc`` adds to the runs' (dimensions and what each point is)."""
 
-BIG_FIELDS = (
-    "pressure",
-    "dense_fraction",
-    "particle_x",
-    "particle_z",
-    "particle_pressure",
-    "particle_speed",
-    "particle_density",
+BIG_FIELDS = ("pressure", "dense_fraction") + tuple(
+    name for name in PARTICLE_VARIABLES if name != "particle_phase"
 )
+"""Stored as float32 with zlib."""
 
 
 @dataclass

@@ -78,8 +78,15 @@ def record_output(
     geometry = geometry_of(config)
     volume, dense = snap.volume, snap.dense
     fronts, depths = diag.fronts_and_depths(snap.x, volume, dense, geometry)
-    pressure, fraction = diag.cell_fields(
-        snap.x, snap.z, volume, dense, snap.pressure, x_edges, z_edges
+    pressure, fraction = diag.kernel_profiles(
+        snap.x,
+        snap.z,
+        volume,
+        dense,
+        snap.pressure,
+        snap.smoothing_length,
+        diag.centres(x_edges),
+        diag.centres(z_edges),
     )
     record.front_position.append(fronts)
     record.current_depth.append(depths)

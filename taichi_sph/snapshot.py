@@ -22,11 +22,21 @@ class Snapshot:
     rest_density: np.ndarray
     pressure: np.ndarray
     mass: np.ndarray
+    smoothing_length: np.ndarray
     phase: np.ndarray
     boundary_x: np.ndarray
     boundary_z: np.ndarray
 
-    FLUID_FIELDS = ("position", "velocity", "density", "rest_density", "pressure", "mass", "phase")
+    FLUID_FIELDS = (
+        "position",
+        "velocity",
+        "density",
+        "rest_density",
+        "pressure",
+        "mass",
+        "smoothing_length",
+        "phase",
+    )
     """The fluid particles' fields a snapshot is made of."""
 
     @classmethod
@@ -44,6 +54,7 @@ class Snapshot:
             rest_density=fluid["rest_density"].astype(float),
             pressure=fluid["pressure"].astype(float),
             mass=fluid["mass"].astype(float),
+            smoothing_length=fluid["smoothing_length"].astype(float),
             phase=fluid["phase"].astype(np.int8),
             boundary_x=walls[:, 0],
             boundary_z=walls[:, 1],
@@ -61,15 +72,21 @@ class Snapshot:
 
 
 def particle_arrays(snap: Snapshot) -> dict[str, np.ndarray]:
-    """Fluid then boundary particles, as stored in ``particle_*`` variables."""
+    """Fluid then boundary particles, as stored in ``particle_*`` variables (walls at
+    rest; their pressure, density, mass and smoothing length NaN)."""
     n_b = len(snap.boundary_x)
+    at_rest, unknown = np.zeros(n_b), np.full(n_b, np.nan)
     return {
         "particle_x": np.concatenate([snap.x, snap.boundary_x]),
         "particle_z": np.concatenate([snap.z, snap.boundary_z]),
         "particle_phase": np.concatenate([snap.phase, np.full(n_b, ParticleKind.BOUNDARY)]).astype(
             np.int8
         ),
-        "particle_pressure": np.concatenate([snap.pressure, np.full(n_b, np.nan)]),
-        "particle_speed": np.concatenate([np.hypot(snap.u, snap.w), np.zeros(n_b)]),
-        "particle_density": np.concatenate([snap.density, np.full(n_b, np.nan)]),
+        "particle_pressure": np.concatenate([snap.pressure, unknown]),
+        "particle_speed": np.concatenate([np.hypot(snap.u, snap.w), at_rest]),
+        "particle_u": np.concatenate([snap.u, at_rest]),
+        "particle_w": np.concatenate([snap.w, at_rest]),
+        "particle_density": np.concatenate([snap.density, unknown]),
+        "particle_mass": np.concatenate([snap.mass, unknown]),
+        "particle_smoothing_length": np.concatenate([snap.smoothing_length, unknown]),
     }

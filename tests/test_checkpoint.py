@@ -1,7 +1,6 @@
 """Checkpoints: a run stopped at any step and resumed gives the same bits as one that
 never stopped; damaged checkpoints are detected; a full disk harms no earlier file."""
 
-import dataclasses
 import errno
 import pathlib
 
@@ -125,18 +124,12 @@ def test_the_wall_time_trigger_writes_checkpoints(tmp_path, monkeypatch):
     assert len(steps) == 2 and steps[-1] > 60
 
 
-def test_a_checkpoint_of_0_3_1_resumes_bit_for_bit(tiny_reference):
-    # 0.4.0 rearranged the solver into parts without changing a bit (the golden hashes)
-    # and kept the checkpoint keys and format, so it continues 0.3.1's checkpoints: this
-    # one was written by 0.3.1 at step 90 of TINY (after the gate was removed).
+def test_a_checkpoint_of_another_version_is_refused():
+    # A checkpoint carries the diagnostics recorded so far, and their definitions may
+    # change between versions (0.4.0 interpolates the profiles with the kernel, 0.3.1
+    # binned them): a real 0.3.1 checkpoint is refused, not continued into a file of
+    # two definitions. (The solver itself gives 0.3.1's bits: test_bitwise_golden.)
     checkpoint = read_checkpoint(OLD_CHECKPOINT)
     assert checkpoint.package_version == "0.3.1" and checkpoint.step == 90
-    resumed = run(TINY, resume=checkpoint)
-    assert resumed.completed and resumed.steps == TINY_STEPS
-    assert_same_run(resumed.dataset, tiny_reference)
-
-
-def test_a_checkpoint_of_another_version_is_refused():
-    checkpoint = dataclasses.replace(read_checkpoint(OLD_CHECKPOINT), package_version="0.3.0")
-    with pytest.raises(ConfigError, match="written by taichi-sph 0.3.0"):
+    with pytest.raises(ConfigError, match="written by taichi-sph 0.3.1"):
         check_resumable(checkpoint, TINY)

@@ -54,32 +54,65 @@ def test_front_speed_fits_the_window_only():
     assert np.isnan(diag.front_speed(t[:3], front[:3], 0.2))
 
 
-def test_cell_fields_and_bed_pressure_of_a_hydrostatic_column():
+def test_kernel_profiles_and_bed_pressure_of_a_hydrostatic_column():
+    # A linear pressure field on a uniform lattice whose sites are the profile nodes:
+    # the Shepard-normalised kernel sum reproduces it exactly where the kernel is
+    # whole (2 h = 3 spacings from the bed and the lid); the dense fraction is 1
+    # deep in the dense layer, 0 deep in the light one, and in between across the
+    # interface (2 h either side).
     x, z = lattice()
     rho = np.full(x.shape, 1000.0)
     p = rho * 9.81 * (0.2 - z)
     volume = np.full(x.shape, DP * DP)
-    x_edges, z_edges = diag.profile_edges(2.0, 0.2, 0.02)
-    mean_p, fraction = diag.cell_fields(x, z, volume, z < 0.1, p, x_edges, z_edges)
-    np.testing.assert_allclose(
-        mean_p[:, 0], 1000 * 9.81 * (0.2 - diag.centres(z_edges)), rtol=1e-12
+    x_edges, z_edges = diag.profile_edges(2.0, 0.2, DP)
+    zc = diag.centres(z_edges)
+    mean_p, fraction = diag.kernel_profiles(
+        x, z, volume, z < 0.1, p, 1.5 * DP, diag.centres(x_edges), zc
     )
-    np.testing.assert_allclose(fraction[:5], 1.0)
-    np.testing.assert_allclose(fraction[5:], 0.0)
+    interior = (zc > 3 * DP) & (zc < 0.2 - 3 * DP)
+    np.testing.assert_allclose(
+        mean_p[interior, 100], 1000 * 9.81 * (0.2 - zc[interior]), rtol=1e-12
+    )
+    np.testing.assert_allclose(fraction[zc < 0.1 - 3 * DP, 100], 1.0, rtol=1e-12)
+    np.testing.assert_allclose(fraction[zc > 0.1 + 3 * DP, 100], 0.0, atol=1e-12)
+    between = fraction[np.abs(zc - 0.1) < DP, 100]
+    assert np.all((between > 0.0) & (between < 1.0))
     bed = diag.bed_pressure(x, z, rho, p, x_edges, GEOMETRY)
     np.testing.assert_allclose(bed, 1000 * 9.81 * 0.2, rtol=1e-12)
 
 
-def test_empty_cells_are_nan():
+def test_coarse_particles_leave_no_profile_cell_inside_the_fluid_empty():
+    # 100 x 10 particles (dp = 2 cm) on the 1 cm profile grid: binning left three cells
+    # in four empty; the kernel reaches every centre inside the fluid.
+    dp = 0.02
+    x, z = np.meshgrid(np.arange(0.5 * dp, 2.0, dp), np.arange(0.5 * dp, 0.2, dp))
+    x, z = x.ravel(), z.ravel()
+    x_edges, z_edges = diag.profile_edges(2.0, 0.2, 0.01)
+    mean_p, fraction = diag.kernel_profiles(
+        x,
+        z,
+        np.full(x.shape, dp * dp),
+        x < 1.0,
+        np.full(x.shape, 7.0),
+        1.5 * dp,
+        diag.centres(x_edges),
+        diag.centres(z_edges),
+    )
+    assert np.isfinite(mean_p).all() and np.isfinite(fraction).all()
+    np.testing.assert_allclose(mean_p, 7.0, rtol=1e-12)  # a uniform field, exactly
+
+
+def test_centres_beyond_every_support_are_nan():
     x_edges, z_edges = diag.profile_edges(2.0, 0.2, 0.1)
-    mean_p, fraction = diag.cell_fields(
+    mean_p, fraction = diag.kernel_profiles(
         np.array([0.05]),
         np.array([0.05]),
         np.array([1e-4]),
         np.array([True]),
         np.array([5.0]),
-        x_edges,
-        z_edges,
+        0.01,
+        diag.centres(x_edges),
+        diag.centres(z_edges),
     )
     assert mean_p[0, 0] == 5.0 and fraction[0, 0] == 1.0
     assert np.isnan(mean_p[1, 1]) and np.isnan(fraction[1, 1])

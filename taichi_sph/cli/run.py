@@ -85,6 +85,13 @@ def add_parser(commands) -> None:
         f"(default {','.join(f'{t:g}' for t in output.snapshot_t_star)})",
     )
     run.add_argument(
+        "--snapshot-every",
+        type=number,
+        default=None,
+        metavar="T",
+        help="also store a particle snapshot every T in t* (for movies; default: none)",
+    )
+    run.add_argument(
         "--settle-steps",
         type=int,
         default=None,
@@ -174,6 +181,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
             "t_star_end": args.t_star_end,
             "output_interval": min(args.output_interval, args.t_star_end),
             "snapshot_t_star": list(args.snapshots),
+            "snapshot_every": args.snapshot_every,
         },
     }
     data = apply_values(data, dict(_setting(text) for text in args.settings), "--set")
