@@ -11,6 +11,7 @@ import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from .config import ConfigError  # noqa: E402
+from .result_dataset import stored_time  # noqa: E402
 from .theory import (  # noqa: E402
     BENJAMIN_MAX_DISSIPATION_DEPTH,
     shin_depth_over_lock,
@@ -49,6 +50,7 @@ def current_shapes(ds: xr.Dataset, t_star: float = SHAPE_T_STAR) -> plt.Figure:
     """Dense-fluid fraction at ``t_star`` for each density ratio (rows) and resolution
     (columns), with the 1/2 and 0.347 lock-depth lines (Figs. 3, 10)."""
     require(ds, ("dense_fraction", "status"), "the current-shape figure")
+    drawn = stored_time(ds.t_star.values, t_star, "output")
     full = _full_depth(ds)
     ratios, resolutions = full.density_ratio.values, full.resolution.values
     fig, axes = plt.subplots(
@@ -64,7 +66,7 @@ def current_shapes(ds: xr.Dataset, t_star: float = SHAPE_T_STAR) -> plt.Figure:
         for j, nx in enumerate(resolutions):
             ax = axes[i, j]
             one = full.sel(density_ratio=s, resolution=nx)
-            field = one.dense_fraction.sel(t_star=t_star, method="nearest")
+            field = one.dense_fraction.sel(t_star=drawn)
             if str(one.status.values) == "completed":
                 ax.pcolormesh(ds.x, ds.z, field, cmap="RdBu_r", vmin=0, vmax=1, shading="auto")
             else:
@@ -206,7 +208,7 @@ def pressure_field(
     ]
     if not done:
         raise ConfigError(f"no completed full-depth run at s = {s:g} for the pressure figure")
-    one = runs.sel(resolution=max(done)).sel(t_star=t_star, method="nearest")
+    one = runs.sel(resolution=max(done)).sel(t_star=stored_time(ds.t_star.values, t_star, "output"))
     hydro = hydrostatic_pressure(one, float(one.density_light), float(one.density_heavy))
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 4.2), sharex=True, constrained_layout=True)
     mesh = top.pcolormesh(ds.x, ds.z, one.pressure, shading="auto", cmap="viridis")

@@ -18,7 +18,7 @@ from .config import ConfigError  # noqa: E402
 from .figures import require  # noqa: E402
 from .parameters import derive  # noqa: E402
 from .particle_kinds import ParticleKind  # noqa: E402
-from .result_dataset import config_attributes  # noqa: E402
+from .result_dataset import config_attributes, stored_time  # noqa: E402
 from .theory import BENJAMIN_MAX_DISSIPATION_DEPTH  # noqa: E402
 
 PHASE_COLOURS = {
@@ -49,14 +49,15 @@ def case_title(ds: xr.Dataset) -> str:
 
 
 def snapshot_figure(ds: xr.Dataset, t_star: float, colour: str = "phase") -> plt.Figure:
-    """Particles of the snapshot nearest ``t_star`` as dots sized to the resolution."""
+    """Particles of the snapshot at ``t_star`` (:class:`TimeNotStored` if there is none)
+    as dots sized to the resolution."""
     if colour not in COLOUR_FIELDS:
         raise ConfigError(f"colour must be one of {', '.join(COLOUR_FIELDS)}, got {colour!r}")
     variable, label, units = COLOUR_FIELDS[colour]
     require(ds, ("particle_x", "particle_z", "particle_phase", variable), "a snapshot")
     if "snapshot" not in ds.dims or ds.sizes["snapshot"] == 0:
         raise ConfigError("the run stored no particle snapshots")
-    snap = ds.sel(snapshot=t_star, method="nearest")
+    snap = ds.sel(snapshot=stored_time(ds.snapshot.values, t_star, "snapshot"))
     x = snap.particle_x.values
     z = snap.particle_z.values
     phase = snap.particle_phase.values
@@ -135,15 +136,19 @@ def save_snapshots(
     colour: str = "phase",
     movie: str | os.PathLike | None = None,
 ) -> list[Path]:
-    """Render one snapshot (nearest ``t_star``) or all of them to PNG files; with
-    ``movie``, also an animated GIF of all snapshots. Returns the files written."""
+    """Render the snapshot at ``t_star`` (:class:`TimeNotStored` if there is none) or all
+    of them to PNG files named with the time drawn; with ``movie``, also an animated
+    GIF of all snapshots. Returns the files written."""
     with xr.open_dataset(run_path, engine="netcdf4") as ds:
         require(ds, ("particle_x", "particle_z", "particle_phase"), "snapshots")
         ds = ds.load()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = Path(run_path).stem
-    times = [float(t) for t in ds.snapshot.values] if t_star is None else [t_star]
+    if "snapshot" not in ds.dims:
+        raise ConfigError("the run stored no particle snapshots")
+    stored = [float(t) for t in ds.snapshot.values]
+    times = stored if t_star is None else [stored_time(stored, t_star, "snapshot")]
     written = []
     for t in times:
         fig = snapshot_figure(ds, t, colour)

@@ -22,6 +22,7 @@ import xarray as xr
 from . import figures
 from .cases import CASE_CLASSES, Case
 from .config import ConfigError
+from .result_dataset import TimeNotStored, stored_time
 from .study import STUDY_DIMS, open_study
 from .theory import PAPER, shin_froude
 
@@ -59,10 +60,7 @@ def table_rows(ds: xr.Dataset) -> list[Row]:
         mean_depth = float(
             one.current_depth.sel(current="dense").where(ds.t_star >= DEPTH_FROM_T_STAR).mean()
         )
-        fronts = tuple(
-            float(one.front_position.sel(current="dense").sel(t_star=t, method="nearest"))
-            for t in TABLE_T_STAR
-        )
+        fronts = tuple(_front_at(one, t) for t in TABLE_T_STAR)
         paper_fr, paper_front = _paper_values(s, d)
         froude = float(one.froude_number.sel(current="dense"))
         rows.append(
@@ -81,6 +79,15 @@ def table_rows(ds: xr.Dataset) -> list[Row]:
             )
         )
     return rows
+
+
+def _front_at(one: xr.Dataset, t_star: float) -> float:
+    """The dense front at ``t_star`` if that time was stored and reached, else NaN."""
+    try:
+        stored = stored_time(one.t_star.values, t_star, "output")
+    except TimeNotStored:
+        return float("nan")
+    return float(one.front_position.sel(current="dense", t_star=stored))
 
 
 def _paper_values(s: float, d: float) -> tuple[float, tuple[float, float]]:
@@ -228,7 +235,8 @@ def write_report(study_dir: str | os.PathLike) -> Path:
     legend = (
         "Fr_H = U / sqrt(g' H) of the dense front (and of the light one); h/H is the dense "
         f"current's mean depth over t* >= {DEPTH_FROM_T_STAR:g}. Theory: Shin, Dalziel & "
-        "Linden (2004), h = D/2; paper: its s = 0.91 values at 300 x 30 (SCHEME.md section 4)."
+        "Linden (2004), h = D/2; paper: its s = 0.91 values at 300 x 30 (SCHEME.md section 4). "
+        "A dash: not measured (e.g. a front at a t* the runs did not store or reach)."
     )
     md = [f"# Study `{study}`\n", f"{ds.attrs.get('description', '')}\n", f"Runs: {status}.\n"]
     for part in parts:

@@ -17,7 +17,7 @@ import numpy as np
 import xarray as xr
 
 from . import __version__
-from .config import SimulationConfig
+from .config import ConfigError, SimulationConfig
 from .diagnostics import DEPTH_COMMENT, FRONT_COMMENT, PROFILE_COMMENT, SPEED_COMMENT
 from .parameters import Parameters
 from .particle_kinds import FLAG_MEANINGS, FLAG_VALUES
@@ -414,6 +414,31 @@ def write_bytes_atomic(data: bytes, path: str | os.PathLike, what: str = "") -> 
     """Write a file's bytes atomically (temporary file, then rename; ``what`` names the
     file in an error, e.g. ``"checkpoint "``)."""
     return _atomic(Path(path), lambda tmp: Path(tmp).write_bytes(data), what)
+
+
+TIME_TOLERANCE = 1e-6
+"""Largest difference (in t*) between a requested time and the stored time it is read
+at: output and snapshot times are stored to 10 decimals."""
+
+
+class TimeNotStored(ConfigError):
+    """A requested time is none of the stored times."""
+
+
+def stored_time(available: np.ndarray, wanted: float, what: str) -> float:
+    """The stored time (t*) within :data:`TIME_TOLERANCE` of ``wanted``; otherwise
+    :class:`TimeNotStored` naming the times there are (``what``: e.g. "snapshot")."""
+    times = np.asarray(available, dtype=float)
+    if times.size:
+        nearest = float(times[np.argmin(np.abs(times - wanted))])
+        if abs(nearest - wanted) <= TIME_TOLERANCE:
+            return nearest
+    shown = [f"{t:g}" for t in times]
+    if len(shown) > 12:
+        shown = shown[:6] + ["..."] + shown[-3:]
+    raise TimeNotStored(
+        f"no {what} at t* = {wanted:g}; stored at t* = {', '.join(shown) or 'none'}"
+    )
 
 
 def read_config(ds: xr.Dataset) -> SimulationConfig:

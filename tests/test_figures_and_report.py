@@ -145,10 +145,15 @@ def test_report_from_a_tiny_real_study(tmp_path, capsys):
     report = tmp_path / "out" / "report"
     text = (report / "index.md").read_text()
     assert "| 0.91 | 40 | 1 |" in text
-    for png in ("current_shapes", "front_convergence", "depth_and_froude", "pressure_field"):
+    for png in ("front_convergence", "depth_and_froude"):
         assert (report / f"{png}.png").stat().st_size > 5000
+    # the runs end at t* = 0.3: nothing of t* = 5.7 is drawn or tabulated in its place
+    assert text.count("Not drawn: no output at t* = 5.7; stored at t* = 0, 0.1, 0.2, 0.3") == 2
+    assert not (report / "current_shapes.png").exists()
+    row = next(line for line in text.splitlines() if line.startswith("| 0.91 | 40 | 1 |"))
+    assert row.rstrip(" |").endswith("- | - | - | -")  # fronts at t* = 2.55 and 4.95
     page = (report / "index.html").read_text()
-    assert page.count("data:image/png;base64,") == 4
+    assert page.count("data:image/png;base64,") == 2
 
 
 def test_report_splits_a_swept_scheme(tmp_path):

@@ -128,3 +128,19 @@ def test_a_run_writes_frames_as_it_goes(tmp_path):
     image = mpimg.imread(pngs[-1])
     assert colour_share(image, PHASE_COLOURS[0]) > 0.01
     assert colour_share(image, PHASE_COLOURS[1]) > 0.01
+
+
+def test_a_snapshot_that_was_not_stored_is_an_error_naming_those_there_are(
+    run_file, tmp_path, one_line_error
+):
+    # the file stores t* = 0 and 0.2: asking for 0.1 draws neither in its place
+    assert main(["snapshot", str(run_file), "--t-star", "0.1", "--out", str(tmp_path)]) == 2
+    assert "no snapshot at t* = 0.1; stored at t* = 0, 0.2" in one_line_error()
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_snapshot_files_carry_the_time_drawn(run_file, tmp_path, capsys):
+    assert (
+        main(["snapshot", str(run_file), "--t-star", "0.2000000001", "--out", str(tmp_path)]) == 0
+    )
+    assert [p.name for p in tmp_path.glob("*.png")] == ["tiny_phase_t00.20.png"]

@@ -16,7 +16,7 @@ def add_parser(commands) -> None:
     snapshot.add_argument("run_file", type=Path, help="a run's netCDF file")
     which = snapshot.add_mutually_exclusive_group()
     which.add_argument(
-        "--t-star", type=number, default=None, help="the snapshot nearest this t* (default: all)"
+        "--t-star", type=number, default=None, help="the snapshot at this t* (default: all)"
     )
     which.add_argument("--all", action="store_true", help="every stored snapshot (default)")
     snapshot.add_argument(
@@ -44,6 +44,8 @@ def command(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else args.run_file.parent / "snapshots"
     try:
         written = save_snapshots(args.run_file, out, args.t_star, args.colour, args.movie)
+    except ConfigError:
+        raise
     except (OSError, ValueError) as error:
         raise ConfigError(f"{args.run_file} is not a readable run file ({error})") from error
     for path in written:
