@@ -8,9 +8,12 @@ The public API is loaded lazily::
     ds = taichi_sph.open_study("results/quick")
 """
 
+import os
 from importlib import import_module
 
 __version__ = "0.4.0"
+
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")  # no Taichi banner, unless asked
 
 _API = {
     "SimulationConfig": "config",

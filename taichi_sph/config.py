@@ -19,6 +19,7 @@ from .cases import CASE_CLASSES
 from .errors import ArchUnavailable as ArchUnavailable
 from .errors import ConfigError as ConfigError
 from .errors import require as _require
+from .errors import suggestion
 from .scheme_config import SCHEME_CHOICES as SCHEME_CHOICES
 from .scheme_config import SCHEME_PRESETS as SCHEME_PRESETS
 from .scheme_config import WALL_MODELS as WALL_MODELS
@@ -329,8 +330,8 @@ def _section_from_dict(section_type: type, data: Any, section: str) -> Any:
     unknown = set(data) - known
     _require(
         not unknown,
-        f"unknown key(s) in {section!r}: {', '.join(sorted(unknown))} "
-        f"(known: {', '.join(sorted(known))})",
+        f"unknown key(s) in {section!r}: "
+        + ", ".join(f"{key}{suggestion(key, known)}" for key in sorted(unknown)),
     )
     hints = get_type_hints(section_type)
     values = {key: _coerce(value, hints[key], f"{section}.{key}") for key, value in data.items()}

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+
 import taichi as ti
 
 from .config import RuntimeConfig
@@ -9,6 +13,12 @@ from .errors import ArchUnavailable
 
 _ARCHES = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
 _active: RuntimeConfig | None = None
+
+
+def _banner_asked() -> bool:
+    """Taichi's own start-up lines are shown when ``ENABLE_TAICHI_HEADER_PRINT`` is true
+    (the package sets it false unless it was set before)."""
+    return os.environ.get("ENABLE_TAICHI_HEADER_PRINT", "").lower() not in ("false", "0", "f")
 
 
 def real_type(precision: str) -> type:
@@ -37,7 +47,11 @@ def init(runtime: RuntimeConfig) -> None:
         options["cpu_max_num_threads"] = runtime.threads
     if _active is not None:
         ti.reset()
-    ti.init(**options)
+    quiet = (
+        contextlib.nullcontext() if _banner_asked() else contextlib.redirect_stdout(io.StringIO())
+    )
+    with quiet:
+        ti.init(**options)  # prints "[Taichi] Starting on arch=..."
     if runtime.arch != "cpu" and ti.lang.impl.current_cfg().arch == ti.cpu:
         _active = None
         raise ArchUnavailable(f"arch {runtime.arch!r} is not available on this machine")

@@ -18,6 +18,7 @@ except ModuleNotFoundError:  # Python 3.10
 
 from .cases import case_of
 from .config import ConfigError, SimulationConfig
+from .errors import suggestion
 
 STUDY_KEYS = {"description", "cost", "base", "axes", "extra"}
 STUDY_DIMS = ("density_ratio", "resolution", "depth_ratio")
@@ -112,8 +113,10 @@ def resolve_study(name_or_path: str | os.PathLike) -> Path:
         return candidate
     known = study_files()
     if str(name_or_path) not in known:
+        name = str(name_or_path)
         raise ConfigError(
-            f"unknown study {str(name_or_path)!r}; known studies: {', '.join(known) or 'none'}"
+            f"unknown study {name!r}{suggestion(name, known)}; 'taichi-sph study list' shows "
+            f"the {len(known)} predefined ones"
         )
     return known[str(name_or_path)]
 
@@ -203,8 +206,9 @@ def load_study(name_or_path: str | os.PathLike) -> Study:
     seen: dict[str, StudyPoint] = {}
     for values in combos:
         _refuse_list_values(values, path)
+        data = apply_values(base, values, str(path))  # its errors name the path
         try:
-            config = SimulationConfig.from_dict(apply_values(base, values, str(path)))
+            config = SimulationConfig.from_dict(data)
             case_of(config.case).check_densities()
         except ConfigError as error:
             raise ConfigError(f"{path}: {error}") from error

@@ -209,3 +209,41 @@ def test_a_bad_set_is_one_line(setting, message, one_line_error, tmp_path):
     assert main(["run", "lock-exchange", "--set", setting, "--out", str(out)]) == 2
     assert message in one_line_error()
     assert not out.exists()
+
+
+def test_cli_polish(tmp_path, capsys, one_line_error):
+    # --version; bare taichi-sph lists the commands; a typo gets the nearest key; the
+    # default result file is named for the run, and an existing one is not replaced
+    with pytest.raises(SystemExit) as version:
+        main(["--version"])
+    assert version.value.code == 0
+    assert capsys.readouterr().out.strip() == "taichi-sph 0.4.0"
+    assert main([]) == 2
+    listing = capsys.readouterr().out
+    assert all(name in listing for name in ("run", "study", "snapshot", "report", "bench"))
+    assert main(["run", "lock-exchange", "--set", "scheme.wall_mdel=dummy"]) == 2
+    assert "wall_mdel (did you mean 'wall_model'?)" in one_line_error()
+    out = tmp_path / "run.nc"
+    out.write_bytes(b"an earlier result")
+    assert main(["run", "lock-exchange", "--out", str(out)]) == 2
+    assert "exists: --force to replace it" in one_line_error()
+    assert out.read_bytes() == b"an earlier result"
+
+
+def test_the_default_result_file_is_named_for_the_run(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = ["run", "lock-exchange", "--nx", "40", "--settle-steps", "20", "--t-star-end", "0.1"]
+    assert main([*argv, "--quiet"]) == 0
+    assert (tmp_path / "results" / "lock-exchange_s0.910_nx40_dh1.00_paper.nc").is_file()
+
+
+def test_a_closed_pipe_ends_the_command_quietly():
+    process = subprocess.Popen(
+        [sys.executable, "-m", "taichi_sph.cli", "study", "show", "paper-convergence"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    process.stdout.close()  # like "| head" that has stopped reading
+    _, err = process.communicate(timeout=60)
+    assert err == b""
+    assert process.returncode in (0, 141)

@@ -215,7 +215,9 @@ def test_bad_study_files_name_file_and_key(tmp_path, capsys, content, message):
 def test_unknown_study_lists_the_known_ones(capsys):
     assert main(["study", "no-such-study"]) == 2
     err = capsys.readouterr().err
-    assert "unknown study" in err and "quick" in err and "paper-table1" in err
+    assert "unknown study 'no-such-study'" in err and "taichi-sph study list" in err
+    assert main(["study", "quik"]) == 2
+    assert "did you mean 'quick'?" in capsys.readouterr().err
 
 
 def test_list_and_show(capsys):

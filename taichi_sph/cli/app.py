@@ -4,12 +4,17 @@ subcommand, each failure one line (exit codes in :mod:`taichi_sph.cli`)."""
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 
+from .. import __version__
 from ..config import ArchUnavailable, ConfigError
 from . import bench, report, run, snapshot, study
 from .common import EXIT_FAILED, EXIT_USAGE, Parser, one_line
 
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
+"""What a command killed by SIGPIPE would exit with, as ``git log | head`` does."""
 COMMANDS = {"run": run, "study": study, "snapshot": snapshot, "report": report, "bench": bench}
 """Each subcommand's module: ``add_parser(commands)`` and ``command(args) -> exit code``."""
 
@@ -17,7 +22,8 @@ COMMANDS = {"run": run, "study": study, "snapshot": snapshot, "report": report, 
 def build_parser() -> argparse.ArgumentParser:
     """The ``taichi-sph`` command line, one builder per subcommand."""
     parser = Parser(prog="taichi-sph", description="Two-phase WCSPH lock-exchange solver (Taichi).")
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--version", action="version", version=f"taichi-sph {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
     for module in COMMANDS.values():
         module.add_parser(commands)
     return parser
@@ -25,9 +31,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``taichi-sph`` console script."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:  # bare taichi-sph: the commands
+        parser.print_help()
+        return EXIT_USAGE
     try:
         return COMMANDS[args.command].command(args)
+    except BrokenPipeError:  # e.g. "taichi-sph study show NAME | head": stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except (ConfigError, ArchUnavailable) as error:
         print(f"taichi-sph: error: {one_line(error)}", file=sys.stderr)
         return EXIT_USAGE

@@ -23,7 +23,7 @@ from ..config import (
     SimulationConfig,
 )
 from ..progress import Progress
-from ..study_file import apply_values
+from ..study_file import apply_values, make_run_id
 from .common import (
     EXIT_FAILED,
     EXIT_OK,
@@ -116,7 +116,13 @@ def add_parser(commands) -> None:
     )
     add_runtime_options(run)
     run.add_argument(
-        "--out", type=Path, default=Path("results/run.nc"), help="result file (default %(default)s)"
+        "--out",
+        type=Path,
+        default=None,
+        help="result file (default: results/<case>_s<ratio>_nx<nx>_dh<D/H>_<scheme>.nc)",
+    )
+    run.add_argument(
+        "--force", action="store_true", help="replace an existing result file (default: refuse)"
     )
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument(
@@ -197,6 +203,13 @@ def command(args: argparse.Namespace) -> int:
     from ..preflight import check_output_file, check_resources, check_writable_folder
 
     config = config_from_args(args)
+    if args.out is None:
+        args.out = Path("results") / f"{make_run_id(config, {})}_{config.scheme.name}.nc"
+    if args.out.is_file() and not (args.force or args.resume):
+        raise ConfigError(
+            f"{args.out} exists: --force to replace it, --resume to continue its run, or "
+            "another --out"
+        )
     schedule = CheckpointConfig(
         every_steps=args.checkpoint_every, every_seconds=60.0 * args.checkpoint_minutes
     )
