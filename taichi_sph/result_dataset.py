@@ -215,17 +215,22 @@ def _padded(values: list, shape: tuple[int, ...], count: int) -> np.ndarray:
 
 
 def git_commit() -> str:
-    """Commit of the package's checkout, or ``"unknown"``."""
-    try:
+    """Commit of the package's own git checkout, with ``+dirty`` if it has uncommitted
+    changes; ``"unknown"`` for an installed package (even one installed into a
+    virtual environment inside some other git repository)."""
+    package = Path(__file__).resolve().parent
+
+    def git(*argv: str) -> str:
         out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(__file__).parent,
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
+            ["git", *argv], cwd=package, capture_output=True, text=True, timeout=5, check=True
         )
         return out.stdout.strip()
+
+    try:
+        if Path(git("rev-parse", "--show-toplevel")).resolve() != package.parent:
+            return "unknown"
+        dirty = git("status", "--porcelain", "--untracked-files=no", "--", ".")
+        return git("rev-parse", "HEAD") + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 

@@ -1,8 +1,10 @@
 """The run command: bad input gets one line and exit code 2; the result file follows
 DATASET.md; a run that goes unstable is recorded as failed."""
 
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -247,3 +249,31 @@ def test_a_closed_pipe_ends_the_command_quietly():
     _, err = process.communicate(timeout=60)
     assert err == b""
     assert process.returncode in (0, 141)
+
+
+def test_the_commit_is_taken_only_from_the_packages_own_checkout(tmp_path):
+    # the package installed into a virtual environment inside a user's own repository
+    # must not record the user's commit
+    import shutil
+
+    import taichi_sph
+
+    user_repo = tmp_path / "my-project"
+    site = user_repo / ".venv" / "lib" / "site-packages"
+    shutil.copytree(Path(taichi_sph.__file__).parent, site / "taichi_sph")
+    for argv in (
+        ["init", "-q"],
+        ["add", "-A"],
+        ["-c", "user.email=a@b", "-c", "user.name=a", "commit", "-qm", "user's work"],
+    ):
+        subprocess.run(["git", *argv], cwd=user_repo, check=True, capture_output=True)
+    code = "from taichi_sph.result_dataset import git_commit; print(git_commit())"
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "PYTHONPATH": str(site)},
+    )
+    assert out.stdout.strip() == "unknown"
