@@ -4,8 +4,11 @@ Importing the package does not start Taichi; building a :class:`Solver` does.
 The public API is loaded lazily::
 
     import taichi_sph
+    result = taichi_sph.run(taichi_sph.SimulationConfig(), progress=True)
     taichi_sph.run_study("quick", out="results/quick")
     ds = taichi_sph.open_study("results/quick")
+
+(the README's "Python" section and ``examples/`` show more).
 """
 
 import os
@@ -22,12 +25,17 @@ _API = {
     "RuntimeConfig": "config",
     "OutputConfig": "config",
     "ConfigError": "config",
+    "scheme_preset": "config",
     "Solver": "solver",
+    "SimulationError": "health",
     "run": "simulation",
+    "RunResult": "simulation",
     "run_study": "study",
     "load_study": "study",
     "open_study": "study",
     "write_dataset": "result_dataset",
+    "read_config": "result_dataset",
+    "snapshot_figure": "rendering",
 }
 
 __all__ = ["__version__", *_API]

@@ -316,11 +316,16 @@ class SimulationConfig:
         return cls(**{name: _section_from_dict(hints[name], data[name], name) for name in data})
 
     def replace(self, **sections: Any) -> SimulationConfig:
-        """Copy with some fields of some sections changed, e.g. ``case={"nx": 200}``."""
+        """Copy with some fields of some sections changed, e.g. ``case={"nx": 200}``; a
+        scheme ``name`` starts the scheme from that preset (``scheme={"name":
+        "improved"}`` is the improved preset, with any other fields given on top)."""
         changed = {}
         for name, updates in sections.items():
             current = getattr(self, name)
-            changed[name] = dataclasses.replace(current, **updates)
+            if name == "scheme" and "name" in updates:
+                changed[name] = scheme_preset(**updates)
+            else:
+                changed[name] = dataclasses.replace(current, **updates)
         return dataclasses.replace(self, **changed)
 
 

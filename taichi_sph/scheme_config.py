@@ -8,7 +8,7 @@ fields mean.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 from .errors import require as _require
@@ -162,6 +162,13 @@ class SchemeConfig:
         _require(
             self.name in SCHEME_PRESETS,
             f"unknown scheme {self.name!r}; known schemes: {', '.join(SCHEME_PRESETS)}",
+        )
+        preset = SCHEME_PRESETS[self.name]
+        defaults = {f.name: f.default for f in fields(SchemeConfig)}
+        _require(
+            not preset or any(getattr(self, key) != defaults[key] for key in preset),
+            f"a scheme named {self.name!r} has none of that preset's values (it would run "
+            f"the paper's scheme under its name): use scheme_preset({self.name!r}, ...)",
         )
         for name, options in SCHEME_CHOICES.items():
             value = getattr(self, name)

@@ -21,6 +21,7 @@ from .config import SimulationConfig
 from .health import SimulationError
 from .interruption import INTERRUPTED, Interrupted, StopRequest
 from .preflight import check_memory
+from .progress import RunProgress
 from .result_dataset import RunRecord, build_run_dataset, config_attributes
 from .snapshot import Snapshot, particle_arrays
 from .solver import Solver
@@ -111,7 +112,7 @@ def record_output(
 
 def run(
     config: SimulationConfig,
-    progress: ProgressCallback | None = None,
+    progress: ProgressCallback | bool | None = None,
     on_snapshot: Callable[[float, dict[str, np.ndarray]], None] | None = None,
     checkpoints: CheckpointPolicy | None = None,
     resume: Checkpoint | None = None,
@@ -119,6 +120,8 @@ def run(
 ) -> RunResult:
     """Run one case to ``config.output.t_star_end`` and return its dataset.
 
+    ``progress=True`` shows a live bar in a terminal or a notebook (plain lines
+    elsewhere); a callable is called as ``progress(stage, done, total, steps)``.
     ``on_snapshot(t_star, particle_arrays)`` is called at each snapshot time as
     the run goes (e.g. to write PNG frames). A run that goes unstable stops and
     returns what it has with ``status = "failed: <reason>"`` (and, with
@@ -128,6 +131,20 @@ def run(
     the current step, writes a checkpoint and returns ``status = "interrupted"``.
     A checkpoint that cannot be written raises ``OSError``.
     """
+    if progress is True:
+        with RunProgress() as bar:
+            return _run(config, bar, on_snapshot, checkpoints, resume, stop)
+    return _run(config, progress or None, on_snapshot, checkpoints, resume, stop)
+
+
+def _run(
+    config: SimulationConfig,
+    progress: ProgressCallback | None,
+    on_snapshot: Callable[[float, dict[str, np.ndarray]], None] | None,
+    checkpoints: CheckpointPolicy | None,
+    resume: Checkpoint | None,
+    stop: StopRequest | None,
+) -> RunResult:
     case = config.case
     case_of(case).check_densities()
     check_memory(config)

@@ -12,12 +12,10 @@ import subprocess
 import sys
 import tempfile
 import threading
-import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import xarray as xr
 
@@ -26,6 +24,7 @@ from .errors import ConfigError
 from .interruption import INTERRUPTED, StopRequest
 from .locking import exclusive
 from .preflight import check_writable_folder, cores, remove_stale_temporaries
+from .progress import StudyProgress
 from .study_dataset import OTHER_CONFIGURATION, run_file_problem, write_study_dataset
 from .study_file import Study, StudyPoint, load_study
 
@@ -166,41 +165,6 @@ def _run_worker(
     )
 
 
-@dataclass
-class StudyProgress:
-    """Overall bar on a terminal (runs done / total, elapsed, ETA), one line per run."""
-
-    total: int
-    stream: Any = sys.stderr
-    done: int = 0
-    start: float = field(default_factory=time.perf_counter)
-
-    def finished(self, outcome: RunOutcome) -> None:
-        self.done += 1
-        elapsed = time.perf_counter() - self.start
-        eta = elapsed / self.done * (self.total - self.done)
-        resumed = (
-            f" (resumed from step {outcome.resumed_from})"
-            if outcome.resumed_from is not None
-            else ""
-        )
-        self.stream.write(
-            f"[{self.done}/{self.total}] {outcome.run_id}: {outcome.status}{resumed}, "
-            f"{outcome.wall_seconds:.1f} s, Fr dense {outcome.froude_dense:.3f}  "
-            f"(elapsed {elapsed:.0f} s, ETA {eta:.0f} s)\n"
-        )
-        self.stream.flush()
-
-    def skipped(self, run_id: str) -> None:
-        self.done += 1
-        self.stream.write(f"[{self.done}/{self.total}] {run_id}: done before, skipped\n")
-        self.stream.flush()
-
-    def note(self, message: str) -> None:
-        self.stream.write(f"{message}\n")
-        self.stream.flush()
-
-
 def _submit_all(
     points: Iterable[StudyPoint],
     workers: int,
@@ -210,6 +174,7 @@ def _submit_all(
     runs_dir: Path,
     resume: bool,
     launcher: Launcher,
+    reporter: StudyProgress,
 ) -> None:
     points = list(points)
     if not points:
@@ -238,6 +203,7 @@ def _submit_all(
     def run_and_place(point: StudyPoint) -> None:
         # in the pool's thread, so that a run's result is placed (or the study halted)
         # before that thread starts the next run
+        reporter.started(point.run_id)
         try:
             outcome = execute_point(
                 point.run_id,
@@ -320,16 +286,32 @@ def run_study(
     study = load_study(name_or_path)
     out_dir = Path(out) if out is not None else Path("results") / study.name
     workers = max(1, min(workers or 1, len(study.points)))
-    threads = max(1, cores() // workers)
     runs_dir = out_dir / "runs"
     try:
         runs_dir.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise ConfigError(f"cannot write to {runs_dir}: {error.strerror or error}") from error
     check_writable_folder(runs_dir, "--out")
-    reporter = StudyProgress(
-        total=len(study.points), stream=sys.stderr if progress else io.StringIO()
-    )
+    reporter = StudyProgress(len(study.points), sys.stderr if progress else io.StringIO())
+    try:
+        return _run_study_locked(
+            study, out_dir, runs_dir, workers, scheduler, force, stop, reporter
+        )
+    finally:
+        reporter.close()
+
+
+def _run_study_locked(
+    study: Study,
+    out_dir: Path,
+    runs_dir: Path,
+    workers: int,
+    scheduler: str | None,
+    force: bool,
+    stop: StopRequest | None,
+    reporter: StudyProgress,
+) -> Path:
+    threads = max(1, cores() // workers)
     with exclusive(out_dir / STUDY_LOCK, f"study folder {out_dir}") as takeover:
         if takeover is not None:
             reporter.note(takeover)
@@ -428,5 +410,5 @@ def _run_points(
             failures[outcome.run_id] = outcome.status
         reporter.finished(outcome)
 
-    _submit_all(todo, workers, threads, client, on_outcome, runs_dir, resume, launcher)
+    _submit_all(todo, workers, threads, client, on_outcome, runs_dir, resume, launcher, reporter)
     return failures, (unplaced[0] if unplaced else None)

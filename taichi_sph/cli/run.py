@@ -22,7 +22,7 @@ from ..config import (
     SchemeConfig,
     SimulationConfig,
 )
-from ..progress import Progress
+from ..progress import RunProgress
 from ..study_file import apply_values, make_run_id
 from .common import (
     EXIT_FAILED,
@@ -248,21 +248,25 @@ def _run_locked(
             else f"taichi-sph: no checkpoint in {policy.folder}; starting from the beginning",
             file=sys.stderr,
         )
-    progress = None if args.quiet else Progress()
+    progress = None if args.quiet else RunProgress()
     frames = None
     if args.frames is not None:
         from ..rendering import FrameWriter
 
         frames = FrameWriter(config, args.frames)
     with stop_on_signals() as stop:
-        result = run(
-            config,
-            progress=progress,
-            on_snapshot=frames,
-            checkpoints=policy,
-            resume=resume,
-            stop=stop,
-        )
+        try:
+            result = run(
+                config,
+                progress=progress,
+                on_snapshot=frames,
+                checkpoints=policy,
+                resume=resume,
+                stop=stop,
+            )
+        finally:
+            if progress is not None:
+                progress.close()
         path = write_dataset(result.dataset, args.out)
     done = f"{result.status}: {path} ({result.steps} steps, {result.wall_seconds:.1f} s wall)"
     if result.interrupted:
