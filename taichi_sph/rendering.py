@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
+from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter  # noqa: E402
 
 from .config import ConfigError  # noqa: E402
 from .figures import require  # noqa: E402
@@ -161,10 +161,27 @@ def save_snapshots(
     return written
 
 
+def _movie_writer(path: Path, fps: float):
+    """GIF through Pillow; MP4 (H.264) through the ffmpeg that imageio-ffmpeg ships."""
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        return PillowWriter(fps=fps)
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg
+        except ModuleNotFoundError as error:
+            raise ConfigError(
+                "MP4 movies need imageio-ffmpeg (pip install 'taichi-sph[movies]'); or give a .gif"
+            ) from error
+        plt.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
+        return FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+    raise ConfigError(f"movies are written as .gif or .mp4; got {path.name}")
+
+
 def save_movie(ds: xr.Dataset, path: Path, colour: str = "phase", fps: float = 2.0) -> Path:
-    """Animated GIF of every stored snapshot (Pillow, no external encoder)."""
-    if path.suffix.lower() != ".gif":
-        raise ConfigError(f"movies are written as GIF; got {path.name}")
+    """A movie of every stored snapshot (``.gif``, or ``.mp4`` with imageio-ffmpeg);
+    ``--snapshot-every`` stores enough of them to animate."""
+    writer = _movie_writer(path, fps)
     frames = []
     for t in ds.snapshot.values:
         fig = snapshot_figure(ds, float(t), colour)
@@ -183,6 +200,6 @@ def save_movie(ds: xr.Dataset, path: Path, colour: str = "phase", fps: float = 2
 
     animation = FuncAnimation(fig, show, frames=len(frames), blit=True)
     path.parent.mkdir(parents=True, exist_ok=True)
-    animation.save(path, writer=PillowWriter(fps=fps))
+    animation.save(path, writer=writer)
     plt.close(fig)
     return path

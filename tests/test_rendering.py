@@ -7,6 +7,7 @@ import sys
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
+import xarray as xr
 
 from taichi_sph.cli import main
 from taichi_sph.rendering import PHASE_COLOURS
@@ -144,3 +145,13 @@ def test_snapshot_files_carry_the_time_drawn(run_file, tmp_path, capsys):
         main(["snapshot", str(run_file), "--t-star", "0.2000000001", "--out", str(tmp_path)]) == 0
     )
     assert [p.name for p in tmp_path.glob("*.png")] == ["tiny_phase_t00.20.png"]
+
+
+def test_an_mp4_movie_has_a_frame_per_snapshot(run_file, tmp_path):
+    import imageio_ffmpeg
+
+    movie = tmp_path / "movie.mp4"
+    assert main(["snapshot", str(run_file), "--out", str(tmp_path), "--movie", str(movie)]) == 0
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(movie))
+    with xr.open_dataset(run_file) as ds:
+        assert frames == ds.sizes["snapshot"]

@@ -10,12 +10,19 @@ import sys
 
 from .. import __version__
 from ..config import ArchUnavailable, ConfigError
-from . import bench, report, run, snapshot, study
+from . import bench, export, report, run, snapshot, study
 from .common import EXIT_FAILED, EXIT_USAGE, Parser, one_line
 
 EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
 """What a command killed by SIGPIPE would exit with, as ``git log | head`` does."""
-COMMANDS = {"run": run, "study": study, "snapshot": snapshot, "report": report, "bench": bench}
+COMMANDS = {
+    "run": run,
+    "study": study,
+    "snapshot": snapshot,
+    "export": export,
+    "report": report,
+    "bench": bench,
+}
 """Each subcommand's module: ``add_parser(commands)`` and ``command(args) -> exit code``."""
 
 

@@ -30,7 +30,10 @@ def add_parser(commands) -> None:
         "--out", type=Path, default=None, help="folder for the PNGs (default: beside the run file)"
     )
     snapshot.add_argument(
-        "--movie", type=Path, default=None, help="also write an animated GIF of all snapshots"
+        "--movie",
+        type=Path,
+        default=None,
+        help="also write a movie of all snapshots (.gif, or .mp4 with taichi-sph[movies])",
     )
 
 
