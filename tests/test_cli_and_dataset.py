@@ -277,3 +277,12 @@ def test_the_commit_is_taken_only_from_the_packages_own_checkout(tmp_path):
         env={**os.environ, "PYTHONPATH": str(site)},
     )
     assert out.stdout.strip() == "unknown"
+
+
+def test_results_are_readable_by_the_group_as_the_umask_says(tiny_reference, tmp_path):
+    previous = os.umask(0o022)
+    try:
+        path = write_dataset(tiny_reference, tmp_path / "run.nc")
+    finally:
+        os.umask(previous)
+    assert path.stat().st_mode & 0o777 == 0o644
