@@ -1,16 +1,21 @@
-"""Throughput benchmark: the s = 0.91 lock exchange for a fixed number of steps.
+"""Throughput benchmark: the s = 0.91 lock exchange of each scheme preset, timed over
+several windows in one process, so that one call says how much a figure spreads.
 
-Speed is measured here, never in a test. Each size runs in its own spawned
-process, so peak memory and compile times belong to that size alone.
+Speed is measured here, never in a test. Each size and preset runs in its own
+spawned process, so peak memory and compile times belong to it alone. The figure of
+merit is particle-steps per second (fluid and wall particles, as PySPH counts them;
+fluid-particle-steps are in the JSON too) and the wall time per simulated second.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import multiprocessing
 import resource
+import statistics
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 PAPER_SECONDS_PER_SIMULATED_SECOND = 31 * 60
@@ -19,17 +24,33 @@ PAPER_PARTICLES = 28200
 """Fluid and boundary particles of the paper's 500 x 50 run."""
 SWEEP_NX = (100, 200, 300, 500, 700, 1000, 3160)
 """Sweep sizes: 100 x 10 to 1000 x 100, and 3160 x 316 (about 1 million fluid particles)."""
+DEFAULT_WARMUP = 50
+"""Untimed steps: past the first Shepard step (step 40) and a neighbour-list rebuild,
+so that no kernel is compiled inside the timed steps."""
+DEFAULT_REPEATS = 5
+DEFAULT_WINDOW_SECONDS = 10.0
+"""Wall time of each timed window when ``steps`` is not given: the steps are sized
+from a short calibration after the warm-up."""
+DEFAULT_SCHEMES = ("paper", "improved")
 
 
 @dataclass(frozen=True)
 class BenchResult:
-    """One size's measurement (the keys of ``--json``)."""
+    """One size and preset's measurement (the keys of ``--json``); the throughput keys
+    are medians over ``repeats``."""
 
     nx: int
+    scheme: str
     particles: int
+    fluid_particles: int
     steps: int
+    """Steps in each timed window."""
     particle_steps_per_second: float
+    particle_steps_per_second_min: float
+    particle_steps_per_second_max: float
     seconds_per_step: float
+    time_step: float
+    """The preset's time step in the timed windows, s."""
     wall_seconds_per_simulated_second: float
     speedup_vs_paper: float
     compile_seconds_cold: float
@@ -38,32 +59,40 @@ class BenchResult:
     arch: str
     precision: str
     threads: int
+    repeats: list[float] = field(default_factory=list)
+    """Particle-steps per second of every timed window, in order."""
 
-
-DEFAULT_WARMUP = 50
-"""Untimed steps: past the first Shepard step (step 40) and a neighbour-list rebuild,
-so that no kernel is compiled inside the timed steps."""
-
-
-def default_steps(nx: int) -> int:
-    """Timed steps: about 2e7 particle-steps, between 10 and 500."""
-    particles = nx * nx // 10
-    return int(max(10, min(500, 2e7 // max(particles, 1))))
+    @property
+    def spread(self) -> float:
+        """Half the range of the repeats over their median."""
+        return (
+            0.5
+            * (self.particle_steps_per_second_max - self.particle_steps_per_second_min)
+            / (self.particle_steps_per_second)
+        )
 
 
 def _measure(
-    nx: int, steps: int, warmup: int, arch: str, precision: str, threads: int | None
+    nx: int,
+    scheme: str,
+    steps: int | None,
+    warmup: int,
+    repeats: int,
+    window: float,
+    arch: str,
+    precision: str,
+    threads: int | None,
 ) -> BenchResult:
     import os
 
     import taichi as ti
 
-    from .config import CaseConfig, RuntimeConfig, SchemeConfig, SimulationConfig
+    from .config import CaseConfig, RuntimeConfig, SimulationConfig, scheme_preset
     from .solver import Solver
 
     config = SimulationConfig(
         case=CaseConfig(nx=nx, density_light=910.0, density_heavy=1000.0),
-        scheme=SchemeConfig(settle_steps=0),
+        scheme=scheme_preset(scheme, settle_steps=0),
         runtime=RuntimeConfig(arch=arch, precision=precision, threads=threads),
     )
 
@@ -75,28 +104,41 @@ def _measure(
         ti.sync()
         return solver, time.perf_counter() - start
 
+    def timed(count: int) -> tuple[float, float]:
+        ti.sync()
+        simulated, start = 0.0, time.perf_counter()
+        for _ in range(count):
+            dt = solver.time_step()
+            solver.step(dt)
+            simulated += dt
+        ti.sync()
+        return time.perf_counter() - start, simulated
+
     _, cold = build_and_step()
     solver, warm = build_and_step()
-    for _ in range(warmup):
-        solver.step(solver.time_step())
-    ti.sync()
-    simulated = 0.0
-    start = time.perf_counter()
-    for _ in range(steps):
-        dt = solver.time_step()
-        solver.step(dt)
-        simulated += dt
-    ti.sync()
-    elapsed = time.perf_counter() - start
+    timed(warmup)
+    if steps is None:
+        probe, _ = timed(20)
+        steps = max(10, math.ceil(window / (probe / 20)))
+    windows = [timed(steps) for _ in range(repeats)]
     particles = solver.n_fluid + solver.n_boundary
+    rates = [particles * steps / elapsed for elapsed, _ in windows]
+    median = statistics.median(rates)
+    elapsed = statistics.median(e for e, _ in windows)
+    simulated = sum(s for _, s in windows) / repeats
     per_simulated = elapsed / simulated
     paper = PAPER_SECONDS_PER_SIMULATED_SECOND * particles / PAPER_PARTICLES
     return BenchResult(
         nx=nx,
+        scheme=scheme,
         particles=particles,
+        fluid_particles=solver.n_fluid,
         steps=steps,
-        particle_steps_per_second=particles * steps / elapsed,
+        particle_steps_per_second=median,
+        particle_steps_per_second_min=min(rates),
+        particle_steps_per_second_max=max(rates),
         seconds_per_step=elapsed / steps,
+        time_step=simulated / steps,
         wall_seconds_per_simulated_second=per_simulated,
         speedup_vs_paper=paper / per_simulated,
         compile_seconds_cold=cold,
@@ -105,38 +147,47 @@ def _measure(
         arch=arch,
         precision=precision,
         threads=threads if threads is not None else (os.cpu_count() or 1),
+        repeats=rates,
     )
 
 
 def measure(
     nx: int,
+    scheme: str = "paper",
     steps: int | None = None,
     warmup: int = DEFAULT_WARMUP,
+    repeats: int = DEFAULT_REPEATS,
+    window: float = DEFAULT_WINDOW_SECONDS,
     arch: str = "cpu",
     precision: str = "f32",
     threads: int | None = None,
 ) -> BenchResult:
-    """Benchmark one size in a fresh spawned process."""
+    """Benchmark one size and preset in a fresh spawned process: ``repeats`` windows of
+    ``steps`` steps each (default: about ``window`` seconds each)."""
     context = multiprocessing.get_context("spawn")
     with context.Pool(1) as pool:
         return pool.apply(
-            _measure, (nx, steps or default_steps(nx), warmup, arch, precision, threads)
+            _measure, (nx, scheme, steps, warmup, repeats, window, arch, precision, threads)
         )
 
 
 HEADER = (
-    f"{'nx':>5} {'particles':>9} {'steps':>5} {'Mparticle-steps/s':>17} {'s/step':>8} "
-    f"{'wall s/sim s':>12} {'x paper':>8} {'compile cold/warm s':>19} {'peak MB':>8} "
-    f"{'arch':>5} {'prec':>4} {'thr':>3}"
+    f"{'nx':>5} {'scheme':>9} {'particles':>9} {'steps':>5} "
+    f"{'Mparticle-steps/s (min-max)':>28} {'s/step':>8} {'wall s/sim s':>12} {'x paper':>8} "
+    f"{'compile s':>10} {'peak MB':>8} {'arch':>5} {'prec':>4} {'thr':>3}"
 )
 
 
 def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
-    """One table line; with ``reference``, the throughput ratio to it."""
+    """One table line; with ``reference``, the ratio of the medians to it."""
+    rates = (
+        f"{r.particle_steps_per_second / 1e6:.3f} "
+        f"({r.particle_steps_per_second_min / 1e6:.2f}-{r.particle_steps_per_second_max / 1e6:.2f})"
+    )
     line = (
-        f"{r.nx:>5} {r.particles:>9} {r.steps:>5} {r.particle_steps_per_second / 1e6:>17.3f} "
+        f"{r.nx:>5} {r.scheme:>9} {r.particles:>9} {r.steps:>5} {rates:>28} "
         f"{r.seconds_per_step:>8.4f} {r.wall_seconds_per_simulated_second:>12.1f} "
-        f"{r.speedup_vs_paper:>8.1f} {r.compile_seconds_cold:>9.1f}/{r.compile_seconds_warm:<9.1f} "
+        f"{r.speedup_vs_paper:>8.1f} {r.compile_seconds_warm:>10.1f} "
         f"{r.peak_memory_bytes / 2**20:>8.0f} {r.arch:>5} {r.precision:>4} {r.threads:>3}"
     )
     if reference is not None:
@@ -146,37 +197,54 @@ def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
 
 
 def write_json(results: list[BenchResult], path: str | Path) -> None:
-    """``{"results": [...]}`` with the keys of :class:`BenchResult`."""
+    """``{"results": [...]}`` with the keys of :class:`BenchResult`, every repeat kept."""
     Path(path).write_text(json.dumps({"results": [asdict(r) for r in results]}, indent=2))
 
 
 def read_json(path: str | Path) -> list[BenchResult]:
-    """Results written by :func:`write_json`."""
-    return [BenchResult(**r) for r in json.loads(Path(path).read_text())["results"]]
+    """Results written by :func:`write_json`, or by versions before 0.4.0 (one window,
+    the paper's scheme)."""
+    rows = []
+    for row in json.loads(Path(path).read_text())["results"]:
+        rate = row["particle_steps_per_second"]
+        row.setdefault("scheme", "paper")
+        row.setdefault("fluid_particles", row["particles"])
+        row.setdefault("particle_steps_per_second_min", rate)
+        row.setdefault("particle_steps_per_second_max", rate)
+        row.setdefault("time_step", math.nan)
+        row.setdefault("repeats", [rate])
+        rows.append(BenchResult(**row))
+    return rows
 
 
 def plot_scaling(
     results: list[BenchResult], path: str | Path, reference: list[BenchResult] | None = None
 ) -> None:
-    """Particle-steps per second against particle count, log-log, as a PNG."""
+    """Particle-steps per second against particle count, log-log, per preset, as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
-    for label, rows, style in (("this run", results, "o-"), ("reference", reference, "s--")):
-        if rows:
-            ax.plot(
-                [r.particles for r in rows],
-                [r.particle_steps_per_second for r in rows],
-                style,
-                label=label,
+    for label, rows, style in (("", results, "o-"), (" (reference)", reference, "s--")):
+        for scheme in sorted({r.scheme for r in rows or []}):
+            chosen = [r for r in rows if r.scheme == scheme]
+            ax.errorbar(
+                [r.particles for r in chosen],
+                [r.particle_steps_per_second for r in chosen],
+                yerr=[
+                    [r.particle_steps_per_second - r.particle_steps_per_second_min for r in chosen],
+                    [r.particle_steps_per_second_max - r.particle_steps_per_second for r in chosen],
+                ],
+                fmt=style,
+                capsize=2,
+                label=f"{scheme}{label}",
             )
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("particles (fluid + boundary)")
-    ax.set_ylabel("particle-steps per second")
+    ax.set_xlabel("particles (fluid + wall)")
+    ax.set_ylabel("particle-steps per second (median, min-max)")
     first = results[0]
     ax.set_title(f"lock exchange s = 0.91, {first.arch} {first.precision}, {first.threads} threads")
     ax.grid(True, which="both", alpha=0.3)

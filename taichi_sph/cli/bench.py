@@ -1,28 +1,51 @@
-"""``taichi-sph bench``: throughput of the lock exchange (particle-steps per second)."""
+"""``taichi-sph bench``: throughput of the lock exchange per scheme preset, repeated
+within one call (median, min and max), and the wall time per simulated second."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from ..bench import DEFAULT_WARMUP
-from ..config import CaseConfig, ConfigError, RuntimeConfig
-from .common import EXIT_OK, add_runtime_options
+from ..bench import DEFAULT_REPEATS, DEFAULT_SCHEMES, DEFAULT_WARMUP, DEFAULT_WINDOW_SECONDS
+from ..config import SCHEME_PRESETS, CaseConfig, ConfigError, RuntimeConfig
+from .common import EXIT_OK, add_runtime_options, number
 
 
 def add_parser(commands) -> None:
     bench = commands.add_parser(
-        "bench", help="throughput of the s = 0.91 lock exchange (particle-steps per second)"
+        "bench",
+        help="throughput of the s = 0.91 lock exchange (particle-steps per second)",
+        description="Each size and preset in a fresh process: a warm-up, then --repeat timed "
+        "windows; prints the median with the min and max, and the wall time per simulated "
+        "second with the preset's own time step.",
     )
-    bench.add_argument("--nx", type=int, default=500, help="resolution (default 500 x 50)")
+    bench.add_argument(
+        "--nx", type=int, nargs="+", default=[500], help="resolutions (default 500: 500 x 50)"
+    )
+    bench.add_argument(
+        "--scheme",
+        nargs="+",
+        choices=tuple(SCHEME_PRESETS),
+        default=list(DEFAULT_SCHEMES),
+        help=f"presets, side by side (default {' '.join(DEFAULT_SCHEMES)})",
+    )
     bench.add_argument(
         "--sweep", action="store_true", help="100x10 .. 1000x100 and about 1 million particles"
     )
     bench.add_argument(
-        "--steps",
+        "--repeat",
         type=int,
-        default=None,
-        help="timed steps (default: about 2e7 particle-steps, 10..500)",
+        default=DEFAULT_REPEATS,
+        help=f"timed windows per size and preset (default {DEFAULT_REPEATS})",
+    )
+    bench.add_argument(
+        "--seconds",
+        type=number,
+        default=DEFAULT_WINDOW_SECONDS,
+        help=f"wall time of each window (default {DEFAULT_WINDOW_SECONDS:g} s; sets the steps)",
+    )
+    bench.add_argument(
+        "--steps", type=int, default=None, help="timed steps per window (instead of --seconds)"
     )
     bench.add_argument(
         "--warmup",
@@ -36,7 +59,7 @@ def add_parser(commands) -> None:
         "--compare",
         type=Path,
         default=None,
-        help="JSON of an earlier bench: print the throughput ratio per size",
+        help="JSON of an earlier bench: print the ratio of the medians per size and preset",
     )
     bench.add_argument(
         "--plot", type=Path, default=None, help="PNG of particle-steps/s against particles"
@@ -46,20 +69,36 @@ def add_parser(commands) -> None:
 def command(args: argparse.Namespace) -> int:
     from ..bench import HEADER, SWEEP_NX, format_row, measure, plot_scaling, read_json, write_json
 
-    sizes = SWEEP_NX if args.sweep else (args.nx,)
-    CaseConfig(nx=args.nx)  # validates --nx
+    sizes = SWEEP_NX if args.sweep else tuple(args.nx)
+    for nx in sizes:
+        CaseConfig(nx=nx)  # validates --nx
     RuntimeConfig(arch=args.arch, precision=args.precision, threads=args.threads)
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps must be >= 1, got {args.steps}")
     if args.warmup < 0:
         raise ConfigError(f"--warmup must be >= 0, got {args.warmup}")
-    reference = {r.nx: r for r in read_json(args.compare)} if args.compare else {}
+    if args.repeat < 1:
+        raise ConfigError(f"--repeat must be >= 1, got {args.repeat}")
+    if args.seconds <= 0:
+        raise ConfigError(f"--seconds must be positive, got {args.seconds:g}")
+    reference = {(r.nx, r.scheme): r for r in read_json(args.compare)} if args.compare else {}
     print(HEADER, flush=True)
     results = []
     for nx in sizes:
-        result = measure(nx, args.steps, args.warmup, args.arch, args.precision, args.threads)
-        results.append(result)
-        print(format_row(result, reference.get(nx)), flush=True)
+        for scheme in args.scheme:
+            result = measure(
+                nx,
+                scheme,
+                args.steps,
+                args.warmup,
+                args.repeat,
+                args.seconds,
+                args.arch,
+                args.precision,
+                args.threads,
+            )
+            results.append(result)
+            print(format_row(result, reference.get((nx, scheme))), flush=True)
     if args.json:
         write_json(results, args.json)
     if args.plot:
