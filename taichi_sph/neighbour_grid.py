@@ -22,8 +22,12 @@ their time went (mispredicted branches on candidates outside the support).
 :class:`FluidNeighbourhood` owns the fluid's grid and lists: when to re-sort, how far
 the particles have drifted since, and the widest smoothing length.
 
-The placement loop is serial, so the order within a cell (and every
-neighbour sum) is the same on every run, whatever the thread count.
+Within a cell the particles keep their slot order, so the order (and every
+neighbour sum) is the same on every run, whatever the thread count. In the time loop
+the sort has no serial loop over particles or cells (a GPU runs it in parallel): a
+cell gathers its particles from the previous sort's cells around it. The serial
+placement, the reference, runs for a new set of particles and if some particle
+crossed more than one cell since the last sort.
 """
 
 import math
@@ -126,6 +130,12 @@ class NeighbourGrid:
         self.cell_fill = ti.field(ti.i32, n_cells)
         self.cell_of = ti.field(ti.i32, max(capacity, 1))
         self.order = ti.field(ti.i32, max(capacity, 1))
+        self.previous_start = ti.field(ti.i32, n_cells + 1)
+        self.previous_cell = ti.field(ti.i32, max(capacity, 1))
+        self.row_total = ti.field(ti.i32, geometry.nz)
+        self.row_start = ti.field(ti.i32, geometry.nz)
+        self.jumped = ti.field(ti.i32, ())
+        """1 if the last sort placed the particles serially (see :meth:`sort`)."""
         self.drift = ti.field(float, ())
         """Farthest any particle may have moved since the last sort, m (zeroed by
         :meth:`sort`, raised by whoever moves the particles): a query that must find
@@ -145,29 +155,87 @@ class NeighbourGrid:
         return self.cell_start[row * nx + lo], self.cell_start[row * nx + hi + 1]
 
     @ti.kernel
-    def sort(self, position: ti.template(), n: ti.i32):
-        """Counting sort of the first ``n`` particles by cell; fills ``order``."""
+    def sort(self, position: ti.template(), n: ti.i32, moved: ti.i32):
+        """Sort the first ``n`` particles by cell, and within a cell by index; fills
+        ``order`` and ``cell_start``.
+
+        ``moved``: the particles are those of the previous sort, in the order it gave
+        them, moved since. Then the placement is parallel over cells (a cell's
+        particles can only have come from the cells around it, visited in slot
+        order), unless some particle crossed more than one cell: then, and for a
+        new set of particles, the serial placement runs (the reference order).
+        """
         self.drift[None] = 0.0
+        self.jumped[None] = 1 - moved
         for c in self.cell_fill:
+            self.previous_start[c] = self.cell_start[c]
             self.cell_fill[c] = 0
+            if moved:
+                for k in range(self.cell_start[c], self.cell_start[c + 1]):
+                    self.previous_cell[k] = c
+        self.previous_start[self.geometry.n_cells] = n
         for i in range(n):
             cell = self.geometry.row(position[i].y) * self.geometry.nx + self.geometry.column(
                 position[i].x
             )
             self.cell_of[i] = cell
             ti.atomic_add(self.cell_fill[cell], 1)
-        self.cell_start[0] = 0
-        ti.loop_config(serialize=True)
-        for c in range(self.geometry.n_cells):
-            self.cell_start[c + 1] = self.cell_start[c] + self.cell_fill[c]
+            if moved and not self.adjacent(cell, self.previous_cell[i]):
+                ti.atomic_max(self.jumped[None], 1)
+        self._exclusive_scan(n)
         for c in self.cell_fill:
-            self.cell_fill[c] = 0
-        ti.loop_config(serialize=True)
-        for i in range(n):
-            cell = self.cell_of[i]
-            slot = self.cell_start[cell] + self.cell_fill[cell]
-            self.cell_fill[cell] += 1
-            self.order[slot] = i
+            if not self.jumped[None]:
+                self._place_from_around(c)
+        if self.jumped[None]:
+            for c in range(self.geometry.n_cells):
+                self.cell_fill[c] = 0
+            for i in range(n):  # serial: slots ascending within each cell
+                cell = self.cell_of[i]
+                slot = self.cell_start[cell] + self.cell_fill[cell]
+                self.cell_fill[cell] += 1
+                self.order[slot] = i
+
+    @ti.func
+    def adjacent(self, cell, other):
+        """True if ``cell`` is ``other`` or one of its eight neighbours."""
+        nx = self.geometry.nx
+        return ti.abs(cell // nx - other // nx) <= 1 and ti.abs(cell % nx - other % nx) <= 1
+
+    @ti.func
+    def _exclusive_scan(self, n):
+        # cell_start = exclusive prefix sum of cell_fill: within each row, then the
+        # rows' totals (parallel over rows; no serial loop over cells).
+        nx, nz = self.geometry.nx, self.geometry.nz
+        for row in range(nz):
+            total = 0
+            for column in range(nx):
+                self.cell_start[row * nx + column] = total
+                total += self.cell_fill[row * nx + column]
+            self.row_total[row] = total
+        for row in range(nz):
+            start = 0
+            for below in range(row):
+                start += self.row_total[below]
+            self.row_start[row] = start
+        for c in self.cell_fill:
+            self.cell_start[c] += self.row_start[c // nx]
+        self.cell_start[self.geometry.n_cells] = n
+
+    @ti.func
+    def _place_from_around(self, c):
+        # The particles now in cell c, in slot order, from the previous sort's cells
+        # around it: one contiguous slot range per row, rows ascending.
+        nx, nz = self.geometry.nx, self.geometry.nz
+        row, column = c // nx, c % nx
+        lo, hi = ti.max(column - 1, 0), ti.min(column + 1, nx - 1)
+        placed = self.cell_start[c]
+        for near in range(ti.max(row - 1, 0), ti.min(row + 1, nz - 1) + 1):
+            for k in range(
+                self.previous_start[near * nx + lo], self.previous_start[near * nx + hi + 1]
+            ):
+                if self.cell_of[k] == c:
+                    self.order[placed] = k
+                    placed += 1
 
 
 @ti.data_oriented
@@ -247,6 +315,8 @@ class FluidNeighbourhood:
         self.skin = LIST_SKIN * dp
         self.list_radius = 0.0
         """Radius of the neighbour lists at their last build, m."""
+        self._sorted = False
+        """True once the particles are in the order of a sort (``grid.cell_start``)."""
         widest = 2.0 * (parameters.max_smoothing_length + self.skin) / dp
         self.lists = NeighbourList(fluid.n, math.ceil(LIST_ROOM * math.pi * widest**2))
         self.widest_h = ti.field(real, ())
@@ -298,7 +368,8 @@ class FluidNeighbourhood:
     def sort(self) -> None:
         """Sort the particles into their cells (reordering every carried field) and list
         every particle's neighbours within the widest support plus the skin."""
-        self.grid.sort(self.fluid.position, self.fluid.n)
+        self.grid.sort(self.fluid.position, self.fluid.n, self._sorted)
+        self._sorted = True
         self.fluid.reorder(self.grid.order)
         self.fluid.clear_displacement()
         self.list_radius = 2.0 * ((1.0 + SEARCH_MARGIN) * self.widest_h[None] + self.skin)
@@ -328,6 +399,7 @@ class FluidNeighbourhood:
     def restore(self, state: dict[str, np.ndarray]) -> None:
         """Continue from :meth:`state`: the very lists that were in use are rebuilt."""
         self.grid.cell_start.from_numpy(state["cell_start"])
+        self._sorted = True
         widest, drift, self.list_radius = (float(v) for v in state["search"])
         self.widest_h[None], self.grid.drift[None] = widest, drift
         self.lists.position.from_numpy(state["list_position"])

@@ -74,7 +74,7 @@ def test_grid_equals_brute_force_on_random_particles(taichi_f64, cell):
     expected = brute_force(points)
     assert max(len(s) for s in expected) < max_neighbours
 
-    grid.sort(position, n)
+    grid.sort(position, n, False)
     gather(1)
     neighbours = found.to_numpy()
     counts = count.to_numpy()
@@ -83,7 +83,7 @@ def test_grid_equals_brute_force_on_random_particles(taichi_f64, cell):
     assert [got[i] for i in range(n)] == expected
 
     reorder()
-    grid.sort(position, n)
+    grid.sort(position, n, True)
     assert np.array_equal(grid.order.to_numpy(), np.arange(n)), "sorted input stays in place"
     gather(0)
     neighbours = found.to_numpy()
@@ -150,7 +150,7 @@ def test_grid_equals_brute_force_on_any_particle_cloud(cloud_grid, points):
     padded = np.zeros((CAPACITY, 2))
     padded[:n] = points
     position.from_numpy(padded)
-    grid.sort(position, n)
+    grid.sort(position, n, False)
     gather(n)
     counts, neighbours = count.to_numpy(), found.to_numpy()
     xy = np.asarray(points)
@@ -190,7 +190,7 @@ def test_a_search_widened_by_the_drift_finds_the_neighbours_of_moved_particles(t
                         count[i] += 1
 
     position.from_numpy(before)
-    grid.sort(position, n)
+    grid.sort(position, n, False)
     order = grid.order.to_numpy()
     position.from_numpy(after[order])
     distance = np.linalg.norm(after[:, None] - after[None, :], axis=-1)
@@ -212,7 +212,7 @@ def test_neighbour_lists_hold_exactly_the_pairs_in_reach_in_slot_order(taichi_f6
     position = ti.Vector.field(2, ti.f64, n)
     grid = NeighbourGrid(GridGeometry((-0.06, -0.03), (0.42, 0.17), RADIUS / 2, RADIUS), n)
     position.from_numpy(points)
-    grid.sort(position, n)
+    grid.sort(position, n, False)
     sorted_points = points[grid.order.to_numpy()]
     moved = sorted_points + rng.uniform(-drift, drift, size=(n, 2)) / np.sqrt(2)
     position.from_numpy(moved)
@@ -235,3 +235,73 @@ def test_neighbour_lists_hold_exactly_the_pairs_in_reach_in_slot_order(taichi_f6
     short.build(grid, position, RADIUS)
     assert short.most[None] == room
     assert np.array_equal(short.count.to_numpy(), counts)
+
+
+@pytest.fixture(scope="module")
+def sort_grid():
+    """A grid (cells RADIUS / 2 wide, RADIUS / 3 tall) and positions for CAPACITY."""
+    runtime.init(RuntimeConfig(precision="f64"))
+    cell = (RADIUS / 2, RADIUS / 3)
+    position = ti.Vector.field(2, ti.f64, CAPACITY)
+    return position, NeighbourGrid(GridGeometry((-0.06, -0.03), (0.42, 0.17), *cell), CAPACITY)
+
+
+def stable_cell_order(grid: NeighbourGrid, n: int) -> np.ndarray:
+    """The reference order: slots by cell, ascending slot within a cell."""
+    return np.argsort(grid.cell_of.to_numpy()[:n], kind="stable")
+
+
+@settings(max_examples=60, deadline=None)
+@given(points=clouds, seed=st.integers(0, 2**32 - 1), reach=st.sampled_from([0.3, 0.99, 2.5]))
+def test_the_parallel_placement_gives_the_serial_order(sort_grid, points, seed, reach):
+    # Sorted, reordered, then moved by up to `reach` cells in each direction: the sort of
+    # moved particles (parallel over cells while no particle crossed more than one
+    # cell) gives the very order of the serial placement of the same positions.
+    position, grid = sort_grid
+    n = len(points)
+    padded = np.zeros((CAPACITY, 2))
+    padded[:n] = points
+    position.from_numpy(padded)
+    grid.sort(position, n, False)
+    placed = padded.copy()
+    placed[:n] = padded[grid.order.to_numpy()[:n]]
+    rng = np.random.default_rng(seed)
+    cell = np.array([grid.geometry.cell_width, grid.geometry.row_height])
+    placed[:n] += reach * cell * rng.uniform(-1.0, 1.0, size=(n, 2))
+    position.from_numpy(placed)
+    grid.sort(position, n, True)
+    parallel_order, parallel_start = grid.order.to_numpy()[:n], grid.cell_start.to_numpy()
+    if reach < 1.0:
+        assert grid.jumped[None] == 0, "the parallel placement ran"
+    assert np.array_equal(parallel_order, stable_cell_order(grid, n))
+    grid.sort(position, n, False)  # the serial placement of the same positions
+    assert grid.jumped[None] == 1
+    assert np.array_equal(grid.order.to_numpy()[:n], parallel_order)
+    assert np.array_equal(grid.cell_start.to_numpy(), parallel_start)
+
+
+def test_every_sort_of_a_run_places_in_parallel_and_in_the_serial_order():
+    # A tiny lock exchange: each re-sort after the first is the parallel placement
+    # (no particle crosses more than one cell between sorts) and equals the stable
+    # order by cell of the cells the sort computed.
+    from taichi_sph.solver import Solver
+
+    from .helpers import TINY
+
+    solver = Solver(TINY)
+    neighbourhood = solver.neighbourhood
+    grid, checked = neighbourhood.grid, []
+    sort = neighbourhood.sort
+
+    def checked_sort() -> None:
+        sort()
+        n = solver.n_fluid
+        assert grid.jumped[None] == 0
+        assert np.array_equal(grid.order.to_numpy()[:n], stable_cell_order(grid, n))
+        checked.append(solver.step_count)
+
+    neighbourhood.sort = checked_sort
+    solver.settle()
+    solver.remove_gate()
+    solver.advance_to(0.05 * solver.parameters.time_scale)
+    assert len(checked) >= 5

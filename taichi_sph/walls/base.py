@@ -105,9 +105,9 @@ class WallParticles:
     def load(self, position: np.ndarray) -> None:
         """Replace the particles by ``position`` (m, shape (n, 2)), sorted by cell."""
         self.particles.load(position)
-        self.grid.sort(self.particles.position, self.particles.n)
+        self.grid.sort(self.particles.position, self.particles.n, False)
         self.particles.reorder(self.grid.order, self.particles.n)
-        self.grid.sort(self.particles.position, self.particles.n)
+        self.grid.sort(self.particles.position, self.particles.n, True)
 
     def positions(self) -> np.ndarray:
         """Positions of the active particles (cell order), m, shape (n, 2)."""
