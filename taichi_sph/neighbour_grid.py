@@ -321,6 +321,12 @@ class FluidNeighbourhood:
         self.lists = NeighbourList(fluid.n, math.ceil(LIST_ROOM * math.pi * widest**2))
         self.widest_h = ti.field(real, ())
         """Largest smoothing length of any particle (at least ``h0``), m."""
+        self._sort_test = ti.field(ti.f64, 2)
+        """``2 (1 + SEARCH_MARGIN)`` and the list radius (m), in double precision, for
+        :meth:`decide_sort` on the device."""
+        self._sort_test[0] = 2.0 * (1.0 + SEARCH_MARGIN)
+        self.sort_due = ti.field(ti.i32, ())
+        """1 once :meth:`decide_sort` found that the lists must be rebuilt."""
 
     @ti.func
     def support_radius(self):
@@ -358,12 +364,23 @@ class FluidNeighbourhood:
         """The widest smoothing length now, m."""
         return float(self.widest_h[None])
 
+    @ti.func
+    def decide_sort(self):
+        """Set ``sort_due`` once a pair within its support might be missing from the
+        lists: when the widest support plus twice the drift since the sort outgrow
+        the list radius (two particles may each have moved by the drift). Evaluated
+        in double precision, as the host did."""
+        support = self._sort_test[0] * ti.cast(self.widest_h[None], ti.f64)
+        drift = ti.cast(self.grid.drift[None], ti.f64)
+        self.sort_due[None] = ti.cast(support + 2 * drift > self._sort_test[1], ti.i32)
+
+    @ti.kernel
+    def _decide_sort(self):
+        self.decide_sort()
+
     def needs_sort(self) -> bool:
-        """True once a pair within its support might be missing from the lists: when the
-        widest support plus twice the drift since the sort outgrow the list radius (two
-        particles may each have moved by the drift)."""
-        support = 2.0 * (1.0 + SEARCH_MARGIN) * self.widest_h[None]
-        return support + 2.0 * self.grid.drift[None] > self.list_radius
+        """What the last :meth:`decide_sort` found (one number read back)."""
+        return bool(self.sort_due[None])
 
     def sort(self) -> None:
         """Sort the particles into their cells (reordering every carried field) and list
@@ -373,6 +390,8 @@ class FluidNeighbourhood:
         self.fluid.reorder(self.grid.order)
         self.fluid.clear_displacement()
         self.list_radius = 2.0 * ((1.0 + SEARCH_MARGIN) * self.widest_h[None] + self.skin)
+        self._sort_test[1] = self.list_radius
+        self.sort_due[None] = 0
         self.lists.build(self.grid, self.fluid.position, self.list_radius)
 
     def longest_list(self) -> int:
@@ -401,6 +420,8 @@ class FluidNeighbourhood:
         self.grid.cell_start.from_numpy(state["cell_start"])
         self._sorted = True
         widest, drift, self.list_radius = (float(v) for v in state["search"])
+        self._sort_test[1] = self.list_radius
         self.widest_h[None], self.grid.drift[None] = widest, drift
+        self._decide_sort()
         self.lists.position.from_numpy(state["list_position"])
         self.lists.rebuild(self.grid, self.list_radius)

@@ -110,14 +110,12 @@ class Solver:
         self._update_particles()
 
     def compute_forces(self) -> None:
-        """Accelerations (``fluid.acceleration``) of the current state: the walls'
-        prepared state, then the momentum pass."""
-        for wall in self.walls:
-            wall.prepare()
+        """Accelerations (``fluid.acceleration``) of the current state (:meth:`force_pass`)."""
         self._forces()
 
     def compute_density_rate(self) -> None:
-        """Density rates, XSPH sums and (with shifting) concentration gradients."""
+        """Density rates, XSPH sums and (with shifting) concentration gradients
+        (:meth:`density_rate_pass`)."""
         self._density_rate_and_xsph()
 
     def shepard_reinitialise(self) -> None:
@@ -131,7 +129,18 @@ class Solver:
 
     @ti.kernel
     def _forces(self):
-        # Momentum equation: pressure, artificial viscosity, tensile term, walls, gravity.
+        self.force_pass()
+
+    @ti.kernel
+    def _density_rate_and_xsph(self):
+        self.density_rate_pass()
+
+    @ti.func
+    def force_pass(self):
+        """The walls' prepared state, then the momentum equation: pressure, artificial
+        viscosity, tensile term, walls, gravity (parallel loops)."""
+        for m in ti.static(range(len(self.walls))):
+            self.walls[m].prepare_pass()
         ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.n_fluid):
             x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
@@ -174,9 +183,10 @@ class Solver:
                     acc = self.walls[m].add_force_in_row(i, row, radius, acc)
             self.fluid.acceleration[i] = acc
 
-    @ti.kernel
-    def _density_rate_and_xsph(self):
-        # Continuity D_i and the XSPH sum xi_i, over fluid neighbours of both phases.
+    @ti.func
+    def density_rate_pass(self):
+        """Continuity ``D_i`` and the XSPH sum ``xi_i``, over fluid neighbours of both
+        phases and the walls that join the continuity sum (a parallel loop)."""
         ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.n_fluid):
             x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]

@@ -80,19 +80,28 @@ class StableTimeStep:
 
 
 class PairPasses(Protocol):
-    """What the integrator asks of the model between its stages."""
+    """What the integrator asks of the model between its stages: the two neighbour
+    passes as Taichi functions (each a parallel loop, compiled into the integrator's
+    kernels), and re-sorting when the lists fall due."""
 
     def refresh_neighbours(self) -> None: ...
 
-    def compute_forces(self) -> None: ...
-
     def compute_density_rate(self) -> None: ...
+
+    def force_pass(self) -> None: ...
+
+    def density_rate_pass(self) -> None: ...
 
 
 @ti.data_oriented
 class MidpointIntegrator:
     """The midpoint scheme's stages over the fluid particles, and the time step they
-    leave for the next step (reduced on the device at the end of each step)."""
+    leave for the next step (reduced on the device at the end of each step).
+
+    A step is three kernel launches (half drift; forces and kick; rates and finish),
+    each ending with the device's decision whether the neighbour lists are due, so
+    that the host reads back one flag between them and the next ``dt`` after them.
+    """
 
     def __init__(self, fluid, neighbourhood, terms, real: type) -> None:
         self.fluid = fluid
@@ -108,13 +117,11 @@ class MidpointIntegrator:
 
     def step(self, dt: float, damping: float, passes: PairPasses) -> None:
         """One step of ``dt`` (``damping``: share of the velocity removed)."""
-        self._half_drift(dt)
+        self._first_half(dt)
         passes.refresh_neighbours()
-        passes.compute_forces()
-        self._kick_and_drift(dt, damping)
+        self._forces_and_kick(passes, dt, damping)
         passes.refresh_neighbours()
-        passes.compute_density_rate()
-        self._finish(dt)
+        self._rates_and_finish(passes, dt)
 
     def time_step(self) -> float:
         """The step the stability rules allow in the current state, s."""
@@ -129,7 +136,24 @@ class MidpointIntegrator:
         self._time_step[None] = float(state["time_step"])
 
     @ti.kernel
-    def _half_drift(self, dt: float):
+    def _first_half(self, dt: float):
+        self._half_drift(dt)
+        self.neighbourhood.decide_sort()
+
+    @ti.kernel
+    def _forces_and_kick(self, passes: ti.template(), dt: float, damping: float):
+        passes.force_pass()
+        self._kick_and_drift(dt, damping)
+        self.neighbourhood.decide_sort()
+
+    @ti.kernel
+    def _rates_and_finish(self, passes: ti.template(), dt: float):
+        passes.density_rate_pass()
+        self._finish(dt)
+        self.neighbourhood.decide_sort()
+
+    @ti.func
+    def _half_drift(self, dt):
         # x^{n+1/2}, rho^{n+1/2}, h^{n+1/2} and the EOS there; the largest h sets the
         # neighbour search.
         self.neighbourhood.restart_widest()
@@ -142,16 +166,16 @@ class MidpointIntegrator:
             self.terms.update_particle(self.fluid, i)
             self.neighbourhood.displace(i, 0.5 * dt * self.fluid.advection_velocity[i])
 
-    @ti.kernel
-    def _kick_and_drift(self, dt: float, damping: float):
+    @ti.func
+    def _kick_and_drift(self, dt, damping):
         # v^{n+1} = v^n + dt F^{n+1/2} (damped while settling); x += dt/2 v^{n+1}.
         for i in range(self.fluid.n):
             v = (self.fluid.velocity[i] + dt * self.fluid.acceleration[i]) * (1.0 - damping)
             self.fluid.velocity[i] = v
             self.neighbourhood.displace(i, 0.5 * dt * v)
 
-    @ti.kernel
-    def _finish(self, dt: float):
+    @ti.func
+    def _finish(self, dt):
         # XSPH shift (and particle shifting), rho^{n+1} = rho^{n+1/2} + dt/2 D^{n+1},
         # h^{n+1}; store v^ = v + eps xi; and the next step's dt from the new state.
         self._time_step[None] = 1.0e30

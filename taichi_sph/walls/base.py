@@ -114,8 +114,18 @@ class WallParticles:
         return self.particles.position.to_numpy()[: self.n]
 
     def prepare(self) -> None:
-        """Update what the pair sums read from the fluid's current state (before the
-        force pass); nothing for a model without such state."""
+        """:meth:`prepare_pass` on its own (for tests)."""
+        self._prepare()
+
+    @ti.kernel
+    def _prepare(self):
+        self.prepare_pass()
+
+    @ti.func
+    def prepare_pass(self):
+        """Update what the pair sums read from the fluid's current state (a parallel
+        loop run in the force kernel, before the force pass); nothing for a model
+        without such state."""
 
     def remove_gate(self) -> None:
         """Remove the gate's particles, if this model holds them."""

@@ -89,15 +89,12 @@ class DummyWalls(WallParticles):
         self.smoothing_length = context.parameters.smoothing_length
         self.gravity = context.config.case.gravity
 
-    def prepare(self) -> None:
-        self._extrapolate_pressure()
-
     def pressures(self) -> np.ndarray:
         """The extrapolated pressure of each wall particle, in :meth:`positions` order, Pa."""
         return self.pressure.to_numpy()[: self.n]
 
-    @ti.kernel
-    def _extrapolate_pressure(self):
+    @ti.func
+    def prepare_pass(self):
         # Adami et al. (2012) eq. 27: p_w from the fluid particles within reach.
         ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
         for w in range(self.particles.n):
