@@ -1,6 +1,13 @@
 """Throughput benchmark: the s = 0.91 lock exchange of each scheme preset, timed over
 several windows in one process, so that one call says how much a figure spreads.
 
+Every window times the same steps: the solver is restored to the state after the
+warm-up before each one (a bitwise restart), so the repeats differ only by the
+machine. Timed one after another instead, the windows would time different flows:
+the current accelerates, and the neighbour lists fall due more and more often
+(45 rebuilds in the first 400 steps of the paper preset at 500 x 50, 165 in the
+fifth 400).
+
 Speed is measured here, never in a test. Each size and preset runs in its own
 spawned process, so peak memory and compile times belong to it alone. The figure of
 merit is particle-steps per second (fluid and wall particles, as PySPH counts them;
@@ -45,6 +52,8 @@ class BenchResult:
     fluid_particles: int
     steps: int
     """Steps in each timed window."""
+    rebuilds: int
+    """Neighbour-list rebuilds (with the cell sort) in each timed window."""
     particle_steps_per_second: float
     particle_steps_per_second_min: float
     particle_steps_per_second_max: float
@@ -105,6 +114,7 @@ def _measure(
         return solver, time.perf_counter() - start
 
     def timed(count: int) -> tuple[float, float]:
+        solver.restore_state(warmed_up)
         ti.sync()
         simulated, start = 0.0, time.perf_counter()
         for _ in range(count):
@@ -116,10 +126,19 @@ def _measure(
 
     _, cold = build_and_step()
     solver, warm = build_and_step()
-    timed(warmup)
+    for _ in range(warmup):
+        solver.step(solver.time_step())
+    warmed_up = solver.save_state()
     if steps is None:
         probe, _ = timed(20)
         steps = max(10, math.ceil(window / (probe / 20)))
+    sort, rebuilds = solver.neighbourhood.sort, []
+
+    def counted_sort() -> None:
+        rebuilds.append(solver.step_count)
+        sort()
+
+    solver.neighbourhood.sort = counted_sort
     windows = [timed(steps) for _ in range(repeats)]
     particles = solver.n_fluid + solver.n_boundary
     rates = [particles * steps / elapsed for elapsed, _ in windows]
@@ -134,6 +153,7 @@ def _measure(
         particles=particles,
         fluid_particles=solver.n_fluid,
         steps=steps,
+        rebuilds=len(rebuilds) // repeats,
         particle_steps_per_second=median,
         particle_steps_per_second_min=min(rates),
         particle_steps_per_second_max=max(rates),
@@ -172,7 +192,7 @@ def measure(
 
 
 HEADER = (
-    f"{'nx':>5} {'scheme':>9} {'particles':>9} {'steps':>5} "
+    f"{'nx':>5} {'scheme':>9} {'particles':>9} {'steps':>5} {'rebuilds':>8} "
     f"{'Mparticle-steps/s (min-max)':>28} {'s/step':>8} {'wall s/sim s':>12} {'x paper':>8} "
     f"{'compile s':>10} {'peak MB':>8} {'arch':>5} {'prec':>4} {'thr':>3}"
 )
@@ -185,7 +205,7 @@ def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
         f"({r.particle_steps_per_second_min / 1e6:.2f}-{r.particle_steps_per_second_max / 1e6:.2f})"
     )
     line = (
-        f"{r.nx:>5} {r.scheme:>9} {r.particles:>9} {r.steps:>5} {rates:>28} "
+        f"{r.nx:>5} {r.scheme:>9} {r.particles:>9} {r.steps:>5} {r.rebuilds:>8} {rates:>28} "
         f"{r.seconds_per_step:>8.4f} {r.wall_seconds_per_simulated_second:>12.1f} "
         f"{r.speedup_vs_paper:>8.1f} {r.compile_seconds_warm:>10.1f} "
         f"{r.peak_memory_bytes / 2**20:>8.0f} {r.arch:>5} {r.precision:>4} {r.threads:>3}"
@@ -213,6 +233,7 @@ def read_json(path: str | Path) -> list[BenchResult]:
         row.setdefault("particle_steps_per_second_max", rate)
         row.setdefault("time_step", math.nan)
         row.setdefault("repeats", [rate])
+        row.setdefault("rebuilds", -1)
         rows.append(BenchResult(**row))
     return rows
 

@@ -12,6 +12,7 @@ KEYS = {
     "particles",
     "fluid_particles",
     "steps",
+    "rebuilds",
     "particle_steps_per_second",
     "particle_steps_per_second_min",
     "particle_steps_per_second_max",
@@ -44,6 +45,7 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
         assert row["particle_steps_per_second"] <= row["particle_steps_per_second_max"]
         assert sorted(row["repeats"])[1] == row["particle_steps_per_second"]  # the median
         assert 0 < row["time_step"] < 0.01
+        assert row["rebuilds"] >= 0
     plot = tmp_path / "scaling.png"
     again = ["--scheme", "paper", "--warmup", "0", "--compare", str(first), "--plot", str(plot)]
     assert main([*tiny, *again]) == 0
