@@ -119,6 +119,9 @@ def _record_from_arrays(arrays: dict[str, np.ndarray]) -> RunRecord:
     for item in dataclasses.fields(RunRecord):
         if item.name == "snapshots":
             continue
+        if item.name not in arrays and item.default_factory is list:
+            values[item.name] = []  # a diagnostic newer than the checkpoint's version
+            continue
         stored = arrays[item.name]
         if item.name in ("x", "z"):
             values[item.name] = stored

@@ -199,6 +199,10 @@ class OutputConfig:
     snapshot_every:
         Also store a particle state every this many ``t*`` from 0 (for movies and
         animations); ``None``: only at ``snapshot_t_star``.
+    energy_budget:
+        Record ``term_work``, the energy budget per term of the scheme
+        (:mod:`~taichi_sph.energy_budget`; True). It costs about a sixth of a step
+        (measured at 500 x 50); without it the file has no ``term_work``.
 
     At most :data:`MAX_OUTPUT_TIMES` output times are allowed.
     """
@@ -208,6 +212,7 @@ class OutputConfig:
     snapshot_t_star: tuple[float, ...] = (0.0, 2.55, 4.95, 5.7)
     profile_bin: float = 0.01
     snapshot_every: float | None = None
+    energy_budget: bool = True
 
     def __post_init__(self) -> None:
         _require(self.t_star_end > 0, f"t_star_end must be positive, got {self.t_star_end}")

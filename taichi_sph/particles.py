@@ -3,6 +3,10 @@
 import numpy as np
 import taichi as ti
 
+from .energy_budget import FORCE_TERMS, PARTICLE_TERMS
+
+BUDGET_TERMS = len(PARTICLE_TERMS)
+
 CHECKPOINT_KEYS = {"advection_velocity": "transport_velocity"}
 """Checkpoint keys of the carried fields whose names changed since version 0.3.1 (the
 keys did not, so that its checkpoints resume)."""
@@ -22,7 +26,11 @@ class FluidParticles:
     ``smoothing_length`` (m), ``mass`` (kg m-1), ``phase`` (:class:`ParticleKind`),
     ``concentration_gradient`` (``sum_j V_j grad W_ij``, m-1, for particle shifting),
     ``displacement`` (path length since the last neighbour sort, m),
-    ``particle_id`` (index in the initial layout; stable across reordering).
+    ``particle_id`` (index in the initial layout; stable across reordering),
+    ``term_acceleration`` (row ``k``: the acceleration of force term
+    ``FORCE_TERMS[k]`` in the last force pass, m s-2), ``term_work`` (entry ``k``: the
+    particle's share of ``PARTICLE_TERMS[k]`` in the energy budget since gate
+    removal, J m-1, double precision; :mod:`~taichi_sph.energy_budget`).
     """
 
     VECTORS = ("position", "velocity", "advection_velocity", "acceleration")
@@ -53,15 +61,20 @@ class FluidParticles:
         self.particle_id = ti.field(ti.i32, n)
         self._phase_scratch = ti.field(ti.i32, n)
         self._particle_id_scratch = ti.field(ti.i32, n)
+        self.budget_mass = ti.field(real, n)
+        self._budget_mass_scratch = ti.field(real, n)
+        self.term_acceleration = ti.Matrix.field(len(FORCE_TERMS), 2, real, n)
+        self.term_work = ti.Vector.field(len(PARTICLE_TERMS), ti.f64, n)
+        self._term_work_scratch = ti.Vector.field(len(PARTICLE_TERMS), ti.f64, n)
         self.scratch_density = ti.field(real, n)
         self._dtype = np.float64 if real == ti.f64 else np.float32
-        carried = self.VECTORS + self.SCALARS + ("phase", "particle_id")
+        carried = self.VECTORS + self.SCALARS + ("phase", "particle_id", "term_work", "budget_mass")
         self._carried = [getattr(self, name) for name in carried]
         self._scratch = [getattr(self, f"_{name}_scratch") for name in carried]
 
     def carried_fields(self) -> dict:
         """The fields that carry state from step to step, by name."""
-        names = self.VECTORS + self.SCALARS + ("phase", "particle_id")
+        names = self.VECTORS + self.SCALARS + ("phase", "particle_id", "term_work", "budget_mass")
         return dict(zip(names, self._carried, strict=True))
 
     def state(self) -> dict[str, np.ndarray]:
@@ -75,6 +88,17 @@ class FluidParticles:
         """Continue from :meth:`state`."""
         for name, field in self.carried_fields().items():
             field.from_numpy(state[CHECKPOINT_KEYS.get(name, name)])
+
+    @ti.kernel
+    def clear_term_work(self):
+        """Start every particle's energy budget from zero."""
+        for i in range(self.n):
+            self.term_work[i] = ti.Vector.zero(ti.f64, BUDGET_TERMS)
+
+    def total_term_work(self) -> np.ndarray:
+        """The budget's terms summed over the particles in initial order (so the sum is
+        the same whatever the slot order), J m-1, shape (len(PARTICLE_TERMS),)."""
+        return self.to_numpy(("term_work",))["term_work"].sum(axis=0)
 
     @ti.kernel
     def clear_displacement(self):
@@ -109,6 +133,7 @@ class FluidParticles:
             density_rate=np.zeros(n),
             smoothing_length=state.smoothing_length,
             mass=state.mass,
+            budget_mass=state.mass,
             phase=state.phase.astype(np.int32),
             particle_id=np.arange(n, dtype=np.int32),
         )

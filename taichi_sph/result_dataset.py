@@ -19,6 +19,7 @@ import xarray as xr
 from . import __version__
 from .config import ConfigError, SimulationConfig
 from .diagnostics import DEPTH_COMMENT, FRONT_COMMENT, PROFILE_COMMENT, SPEED_COMMENT
+from .energy_budget import PARTICLE_TERMS, TERM_WORK_COMMENT, TERMS, with_residual
 from .parameters import Parameters
 from .particle_kinds import FLAG_MEANINGS, FLAG_VALUES
 from .walls import unread_scheme_fields
@@ -32,6 +33,12 @@ VARIABLES: dict[str, dict[str, str]] = {
     },
     "time": {"long_name": "time since gate removal", "units": "s"},
     "current": {"long_name": "gravity current (dense: along the bed; light: along the top)"},
+    "term": {"long_name": "term of the scheme in the energy budget"},
+    "term_work": {
+        "long_name": "cumulative energy change per unit width caused by each term",
+        "units": "J m-1",
+        "comment": TERM_WORK_COMMENT,
+    },
     "x": {"long_name": "horizontal position of profile cell centre", "units": "m", "axis": "X"},
     "z": {
         "long_name": "height of profile cell centre above the bed",
@@ -195,6 +202,7 @@ class RunRecord:
     kinetic_energy: list[float] = field(default_factory=list)
     potential_energy: list[float] = field(default_factory=list)
     buoyancy_energy: list[float] = field(default_factory=list)
+    term_work: list[np.ndarray] = field(default_factory=list)
     interface_rms_departure: list[float] = field(default_factory=list)
     crossed_fraction: list[float] = field(default_factory=list)
     snapshot_t_star: list[float] = field(default_factory=list)
@@ -320,6 +328,15 @@ def build_run_dataset(
             front_speed / np.sqrt(reduced_gravity * config.case.lock_depth),
         ),
     }
+    if config.output.energy_budget:
+        data["term_work"] = (
+            ("term", "t_star"),
+            with_residual(
+                _padded(record.term_work, (len(PARTICLE_TERMS),), n_t).T,
+                _padded(record.kinetic_energy, (), n_t),
+                _padded(record.potential_energy, (), n_t),
+            ),
+        )
     snapshot_times = np.asarray(record.snapshot_t_star, dtype=float)
     if snapshot_times.size:
         n_particles = max((len(s["particle_x"]) for s in record.snapshots.values()), default=0)
@@ -341,6 +358,8 @@ def build_run_dataset(
     }
     if snapshot_times.size:
         coords["snapshot"] = ("snapshot", snapshot_times)
+    if config.output.energy_budget:
+        coords["term"] = ("term", np.array(TERMS))
     ds = xr.Dataset(data, coords=coords, attrs=attrs)
     for name in list(ds.variables):
         ds[name].attrs.update(VARIABLES.get(name, {}))

@@ -188,6 +188,8 @@ def _run(
             solver.advance_to(t_star * time_scale, between_steps=duties)
             snap = solver.snapshot()
             record_output(record, snap, config, x_edges, z_edges)
+            if config.output.energy_budget:
+                record.term_work.append(solver.term_work())
             if t_star in snapshot_times:
                 record.snapshots[t_star] = particle_arrays(snap)
                 if on_snapshot is not None:

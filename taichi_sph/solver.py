@@ -50,6 +50,8 @@ class Solver:
     def __init__(self, config: SimulationConfig, state: InitialState | None = None) -> None:
         runtime.init(config.runtime)
         self.config = config
+        self.budget = config.output.energy_budget
+        """Keep the force terms' accelerations apart for the energy budget."""
         self.parameters = parameters = derive(config)
         self.state = state if state is not None else build_initial_state(config, parameters)
         real = runtime.real_type(config.runtime.precision)
@@ -72,7 +74,13 @@ class Solver:
         )
         self._continuity_walls = tuple(wall for wall in self.walls if wall.joins_continuity)
         self.health = HealthMonitor(self.fluid, walls, config.scheme, parameters, real)
-        self.integrator = MidpointIntegrator(self.fluid, self.neighbourhood, self.terms, real)
+        self.integrator = MidpointIntegrator(
+            self.fluid,
+            self.neighbourhood,
+            self.terms,
+            config.case.gravity if config.output.energy_budget else None,
+            real,
+        )
 
         self.time = 0.0
         """Simulated time since gate removal, s (settling steps are not timed)."""
@@ -148,6 +156,9 @@ class Solver:
             volume_i, tensile_i = self.fluid.specific_volume[i], self.fluid.tensile_stress[i]
             h_i, c_i = self.fluid.smoothing_length[i], self.fluid.sound_speed[i]
             acc = self.terms.momentum_pressure.body_acceleration(rho_i)
+            # the terms' shares kept apart for the energy budget (acc is summed as before)
+            body = acc
+            viscous_acc, tensile_acc = ti.Vector([0.0, 0.0]), ti.Vector([0.0, 0.0])
             for k in range(self.neighbourhood.lists.count[i]):
                 j = self.neighbourhood.lists.neighbours[i, k]
                 r_ij = x_i - self.fluid.position[j]
@@ -159,29 +170,42 @@ class Solver:
                     continue
                 w, f = wendland_c2_pair(r, inv_h)
                 v_ij = v_i - self.fluid.velocity[j]
-                term = self.terms.pressure_form.pair(
+                pressure_term = self.terms.pressure_form.pair(
                     p_i,
                     volume_i,
                     self.terms.momentum_pressure.seen(self.fluid.pressure[j], x_i.y - r_ij.y),
                     self.fluid.specific_volume[j],
                 )
+                term = pressure_term
                 v_sig = self.terms.viscosity.signal_speed(
                     c_i, self.fluid.sound_speed[j], v_ij, r_ij, r
                 )
-                term += self.terms.viscosity.pair(
+                viscous_term = self.terms.viscosity.pair(
                     v_sig, v_ij, r_ij, r, 0.5 * (rho_i + self.fluid.density[j])
                 )
+                term += viscous_term
+                if ti.static(self.budget):
+                    viscous_acc -= (self.fluid.budget_mass[j] * viscous_term * f) * r_ij
                 if ti.static(self.terms.tensile.active):
                     tensile_j = self.fluid.tensile_stress[j]
                     if tensile_i + tensile_j > 0.0:
-                        term += self.terms.tensile.pair(tensile_i, tensile_j, w, inv_h)
+                        tensile_term = self.terms.tensile.pair(tensile_i, tensile_j, w, inv_h)
+                        term += tensile_term
+                        if ti.static(self.budget):
+                            tensile_acc -= (self.fluid.budget_mass[j] * tensile_term * f) * r_ij
                 acc -= (self.fluid.mass[j] * term * f) * r_ij
+            fluid_acc = acc
             radius = self.neighbourhood.support_radius()
             first_row, last_row = self.geometry.rows_within(x_i, radius)
             for row in range(first_row, last_row + 1):
                 for m in ti.static(range(len(self.walls))):
                     acc = self.walls[m].add_force_in_row(i, row, radius, acc)
             self.fluid.acceleration[i] = acc
+            if ti.static(self.budget):
+                pressure_acc = fluid_acc - body - viscous_acc - tensile_acc
+                self.fluid.term_acceleration[i] = ti.Matrix.rows(
+                    [pressure_acc, viscous_acc, tensile_acc, acc - fluid_acc]
+                )
 
     @ti.func
     def density_rate_pass(self):
@@ -290,11 +314,18 @@ class Solver:
                 between_steps()
 
     def remove_gate(self) -> None:
-        """Remove the gate particles and start the clock (``t = 0``)."""
+        """Remove the gate particles, start the clock (``t = 0``) and the energy budget."""
         for wall in self.walls:
             wall.remove_gate()
         self.gate_removed = True
         self.time = 0.0
+        self.fluid.clear_term_work()
+
+    def term_work(self) -> np.ndarray:
+        """The energy budget's terms since gate removal (J m-1, in the order of
+        :data:`~taichi_sph.energy_budget.PARTICLE_TERMS`; zeros without
+        ``output.energy_budget``)."""
+        return self.fluid.total_term_work()
 
     def advance_to(
         self, target_time: float, between_steps: Callable[[], None] | None = None

@@ -193,7 +193,7 @@ def _submit_all(
             )
             for p in points
         ]
-        for future in as_completed(futures):
+        for future in as_completed(futures, loop=client.loop):
             on_outcome(future.result())
             if launcher.stopping:
                 client.cancel([f for f in futures if not f.done()])
@@ -240,7 +240,9 @@ def _dask_client(scheduler: str):
     from dask.distributed import Client
 
     try:
-        return Client(scheduler, timeout="20s")
+        # not the process's default scheduler: xarray would then take its file locks
+        # from the cluster (and from a client that failed to connect, fail to write)
+        return Client(scheduler, timeout="20s", set_as_default=False)
     except (OSError, ValueError, TypeError) as error:
         raise ConfigError(f"--scheduler {scheduler!r}: cannot reach it ({error})") from error
 

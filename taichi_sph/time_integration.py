@@ -21,6 +21,12 @@ from typing import Protocol
 import numpy as np
 import taichi as ti
 
+from .energy_budget import FORCE_TERMS, PARTICLE_TERMS
+
+HYDROSTATIC_TERM = PARTICLE_TERMS.index("hydrostatic")
+XSPH_TERM = PARTICLE_TERMS.index("xsph")
+SHIFTING_TERM = PARTICLE_TERMS.index("shifting")
+
 
 @ti.func
 def half_step_smoothing_length(h, dt, density_rate, rho):
@@ -103,8 +109,14 @@ class MidpointIntegrator:
     that the host reads back one flag between them and the next ``dt`` after them.
     """
 
-    def __init__(self, fluid, neighbourhood, terms, real: type) -> None:
+    def __init__(
+        self, fluid, neighbourhood, terms, budget_gravity: float | None, real: type
+    ) -> None:
         self.fluid = fluid
+        self.budget = budget_gravity is not None
+        """Book the energy budget (``fluid.term_work``)."""
+        self.gravity = budget_gravity or 0.0
+        """``g`` for the budget's potential energy, m s-2."""
         self.neighbourhood = neighbourhood
         self.terms = terms
         self._time_step = ti.field(real, ())
@@ -170,9 +182,41 @@ class MidpointIntegrator:
     def _kick_and_drift(self, dt, damping):
         # v^{n+1} = v^n + dt F^{n+1/2} (damped while settling); x += dt/2 v^{n+1}.
         for i in range(self.fluid.n):
-            v = (self.fluid.velocity[i] + dt * self.fluid.acceleration[i]) * (1.0 - damping)
+            v_old = self.fluid.velocity[i]
+            v = (v_old + dt * self.fluid.acceleration[i]) * (1.0 - damping)
             self.fluid.velocity[i] = v
             self.neighbourhood.displace(i, 0.5 * dt * v)
+            if ti.static(self.budget):
+                v_old64 = ti.cast(v_old, ti.f64)
+                self._book_force_work(i, dt, v_old64, 0.5 * (v_old64 + ti.cast(v, ti.f64)))
+
+    @ti.func
+    def _book_force_work(self, i, dt, v_old, v_mean):
+        # Energy budget: each force term's work m dt a_k . v_mean, the body force's work
+        # plus the potential energy gained along v_mean (energy_budget), and the lift of
+        # this step's first half drift by the XSPH correction, dt/2 (v^ - v^n) (the
+        # advection velocity is unchanged since that drift).
+        m_dt = ti.cast(self.fluid.mass[i], ti.f64) * ti.cast(dt, ti.f64)
+        work = self.fluid.term_work[i]
+        xsph_z = ti.cast(self.fluid.advection_velocity[i].y, ti.f64) - v_old.y
+        power = ti.cast(self.fluid.term_acceleration[i], ti.f64) @ v_mean
+        for k in ti.static(range(len(FORCE_TERMS))):
+            work[k] += m_dt * power[k]
+        body = ti.cast(
+            self.terms.momentum_pressure.body_acceleration(self.fluid.density[i]), ti.f64
+        )
+        work[HYDROSTATIC_TERM] += m_dt * ((body.y + self.gravity) * v_mean.y + body.x * v_mean.x)
+        work[XSPH_TERM] += 0.5 * m_dt * self.gravity * xsph_z
+        self.fluid.term_work[i] = work
+
+    @ti.func
+    def _book_lift(self, i, term: ti.template(), dz):
+        # Energy budget: the potential energy m g dz a drift of dz (m) not made with the
+        # velocity gives particle i, booked to ``term``.
+        # (read and written, not "+=": on a field that would be an atomic add)
+        work = self.fluid.term_work[i]
+        work[term] += ti.cast(self.fluid.mass[i], ti.f64) * self.gravity * dz
+        self.fluid.term_work[i] = work
 
     @ti.func
     def _finish(self, dt):
@@ -182,13 +226,18 @@ class MidpointIntegrator:
         for i in range(self.fluid.n):
             xsph = self.terms.xsph.velocity_correction(self.fluid.xsph_sum[i])
             shift = 0.5 * dt * xsph
+            if ti.static(self.budget):
+                self._book_lift(i, XSPH_TERM, 0.5 * ti.cast(dt, ti.f64) * ti.cast(xsph.y, ti.f64))
             if ti.static(self.terms.shifting.active):
-                shift += self.terms.shifting.shift(
+                shifting = self.terms.shifting.shift(
                     self.fluid.smoothing_length[i],
                     self.fluid.velocity[i].norm(),
                     dt,
                     self.fluid.concentration_gradient[i],
                 )
+                shift += shifting
+                if ti.static(self.budget):
+                    self._book_lift(i, SHIFTING_TERM, ti.cast(shifting.y, ti.f64))
             self.neighbourhood.displace(i, shift)
             rho_new = self.fluid.density[i] + 0.5 * dt * self.fluid.density_rate[i]
             self.fluid.density[i] = rho_new

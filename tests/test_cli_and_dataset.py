@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from taichi_sph import __version__
 from taichi_sph.cli import build_parser, config_from_args, main
 from taichi_sph.config import scheme_preset
 from taichi_sph.result_dataset import read_config, write_dataset
@@ -219,7 +220,7 @@ def test_cli_polish(tmp_path, capsys, one_line_error):
     with pytest.raises(SystemExit) as version:
         main(["--version"])
     assert version.value.code == 0
-    assert capsys.readouterr().out.strip() == "taichi-sph 0.4.0"
+    assert capsys.readouterr().out.strip() == f"taichi-sph {__version__}"
     assert main([]) == 2
     listing = capsys.readouterr().out
     assert all(name in listing for name in ("run", "study", "snapshot", "report", "bench"))

@@ -403,7 +403,7 @@ def test_an_early_ctrl_c_is_one_line(tmp_path):
     wait_for(lambda: "_multiarray_umath" in maps.read_text(), seconds=60)
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=120)
-    assert process.returncode == 130
+    assert process.returncode == 130, err
     assert "Traceback" not in err and "interrupted" in err
 
 

@@ -8,6 +8,7 @@ or by running the same study again). Only the standard library is imported befor
 ``main`` has taken over SIGINT, so even an early Ctrl-C is one line.
 """
 
+import os
 import signal
 import sys
 import threading
@@ -18,13 +19,23 @@ def _interrupted(signum: int, frame: object) -> None:
     raise SystemExit(128 + signum)
 
 
+def _interrupted_while_starting(signum: int, frame: object) -> None:
+    # During the imports an exception raised here may surface as an ImportError of a
+    # C extension (numpy turns it into one): nothing has started, so exit at once.
+    print("taichi-sph: interrupted", file=sys.stderr)
+    sys.stderr.flush()
+    os._exit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``taichi-sph`` console script."""
     in_main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, _interrupted) if in_main_thread else None
+    previous = signal.signal(signal.SIGINT, _interrupted_while_starting) if in_main_thread else None
     try:
         from .app import main as run
 
+        if in_main_thread:
+            signal.signal(signal.SIGINT, _interrupted)
         return run(argv)
     finally:
         if in_main_thread:
