@@ -30,7 +30,10 @@ class FluidParticles:
     ``term_acceleration`` (row ``k``: the acceleration of force term
     ``FORCE_TERMS[k]`` in the last force pass, m s-2), ``term_work`` (entry ``k``: the
     particle's share of ``PARTICLE_TERMS[k]`` in the energy budget since gate
-    removal, J m-1, double precision; :mod:`~taichi_sph.energy_budget`).
+    removal, J m-1, double precision; :mod:`~taichi_sph.energy_budget`),
+    ``budget_mass`` (a copy of ``mass`` that only the budget's per-term force sums
+    read: sharing ``mass[j] * f`` with the momentum sum let fast math regroup that sum,
+    which changed results at round-off; ``docs/performance.md``, version 0.5.0).
     """
 
     VECTORS = ("position", "velocity", "advection_velocity", "acceleration")
@@ -44,6 +47,8 @@ class FluidParticles:
     )
     DERIVED = ("pressure", "sound_speed", "specific_volume", "tensile_stress")
     DERIVED_VECTORS = ("xsph_sum", "concentration_gradient")
+    CARRIED_EXTRA = ("phase", "particle_id", "term_work", "budget_mass")
+    """Carried fields of their own types (integers; the double-precision budget)."""
 
     def __init__(self, n: int, real: type) -> None:
         self.n = n
@@ -68,13 +73,13 @@ class FluidParticles:
         self._term_work_scratch = ti.Vector.field(len(PARTICLE_TERMS), ti.f64, n)
         self.scratch_density = ti.field(real, n)
         self._dtype = np.float64 if real == ti.f64 else np.float32
-        carried = self.VECTORS + self.SCALARS + ("phase", "particle_id", "term_work", "budget_mass")
+        carried = self.VECTORS + self.SCALARS + self.CARRIED_EXTRA
         self._carried = [getattr(self, name) for name in carried]
         self._scratch = [getattr(self, f"_{name}_scratch") for name in carried]
 
     def carried_fields(self) -> dict:
         """The fields that carry state from step to step, by name."""
-        names = self.VECTORS + self.SCALARS + ("phase", "particle_id", "term_work", "budget_mass")
+        names = self.VECTORS + self.SCALARS + self.CARRIED_EXTRA
         return dict(zip(names, self._carried, strict=True))
 
     def state(self) -> dict[str, np.ndarray]:
