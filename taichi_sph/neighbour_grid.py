@@ -313,8 +313,6 @@ class FluidNeighbourhood:
         self.smoothing_length = parameters.smoothing_length
         dp = parameters.particle_spacing
         self.skin = LIST_SKIN * dp
-        self.list_radius = 0.0
-        """Radius of the neighbour lists at their last build, m."""
         self._sorted = False
         """True once the particles are in the order of a sort (``grid.cell_start``)."""
         widest = 2.0 * (parameters.max_smoothing_length + self.skin) / dp
@@ -325,6 +323,7 @@ class FluidNeighbourhood:
         """``2 (1 + SEARCH_MARGIN)`` and the list radius (m), in double precision, for
         :meth:`decide_sort` on the device."""
         self._sort_test[0] = 2.0 * (1.0 + SEARCH_MARGIN)
+        self.list_radius = 0.0
         self.sort_due = ti.field(ti.i32, ())
         """1 once :meth:`decide_sort` found that the lists must be rebuilt."""
 
@@ -364,6 +363,16 @@ class FluidNeighbourhood:
         """The widest smoothing length now, m."""
         return float(self.widest_h[None])
 
+    @property
+    def list_radius(self) -> float:
+        """Radius of the neighbour lists at their last build, m (kept on the device for
+        :meth:`decide_sort`)."""
+        return float(self._sort_test[1])
+
+    @list_radius.setter
+    def list_radius(self, radius: float) -> None:
+        self._sort_test[1] = radius
+
     @ti.func
     def decide_sort(self):
         """Set ``sort_due`` once a pair within its support might be missing from the
@@ -390,7 +399,6 @@ class FluidNeighbourhood:
         self.fluid.reorder(self.grid.order)
         self.fluid.clear_displacement()
         self.list_radius = 2.0 * ((1.0 + SEARCH_MARGIN) * self.widest_h[None] + self.skin)
-        self._sort_test[1] = self.list_radius
         self.sort_due[None] = 0
         self.lists.build(self.grid, self.fluid.position, self.list_radius)
 
@@ -420,7 +428,6 @@ class FluidNeighbourhood:
         self.grid.cell_start.from_numpy(state["cell_start"])
         self._sorted = True
         widest, drift, self.list_radius = (float(v) for v in state["search"])
-        self._sort_test[1] = self.list_radius
         self.widest_h[None], self.grid.drift[None] = widest, drift
         self._decide_sort()
         self.lists.position.from_numpy(state["list_position"])
