@@ -48,15 +48,15 @@ class SamePhaseDensityDiffusion:
         self.gravity = gravity
 
     @ti.func
-    def hydrostatic_jump(self, rho_i, p_i, rho_j, height_above_j):
+    def hydrostatic_jump(self, rho_i, rest_i, p_i, rho_j, height_above_j):
         """``rho^H_j - rho_i``: the Tait density of ``i``'s phase under the hydrostatic
         pressure ``p_i + rho_bar g (z_i - z_j)``, less ``rho_i`` (second order in
         ``z_i - z_j``), kg m-3."""
         dp = 0.5 * (rho_i + rho_j) * self.gravity * height_above_j
-        return self.eos.density_jump(rho_i, p_i, dp)
+        return self.eos.density_jump(rho_i, rest_i, p_i, dp)
 
     @ti.func
-    def pair(self, h_ij, c0_i, rho_i, p_i, rho_j, height_above_j, volume_j, f):
+    def pair(self, h_ij, c0_i, rho_i, rest_i, p_i, rho_j, height_above_j, volume_j, f):
         """The diffusive density rate of ``i`` from a same-phase neighbour ``j``."""
         return density_diffusion(
             self.delta,
@@ -64,7 +64,7 @@ class SamePhaseDensityDiffusion:
             c0_i,
             rho_i,
             rho_j,
-            self.hydrostatic_jump(rho_i, p_i, rho_j, height_above_j),
+            self.hydrostatic_jump(rho_i, rest_i, p_i, rho_j, height_above_j),
             volume_j,
             f,
         )

@@ -227,6 +227,14 @@ def buoyancy_energy(
     return float((1.0 - density_ratio) * gravity * np.sum(mass[dense] * z[dense]))
 
 
+def reduced_gravity_of_columns(density: np.ndarray, dense: np.ndarray) -> float:
+    """``g'/g = (rho_d - rho_l) / rho_d`` of the mean densities of the dense
+    (``dense``) and the light particles (1): the buoyancy a lock's columns carry,
+    ``1 - s`` for incompressible fluids."""
+    heavy, light = np.mean(density[dense]), np.mean(density[~dense])
+    return float((heavy - light) / heavy)
+
+
 def kinetic_over_released(kinetic: np.ndarray, buoyancy: np.ndarray) -> np.ndarray:
     """Kinetic energy over the buoyancy energy released since the first output.
 

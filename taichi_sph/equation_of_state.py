@@ -1,8 +1,9 @@
 """Tait equation of state per phase (SCHEME.md 2, "Equation of state").
 
-``p = B ((rho/rho0)^gamma - 1)`` with one ``B`` for both phases, so each phase
-has its own reference sound speed ``c0_k = sqrt(gamma B / rho0_k)``. Densities
-in kg m-3, pressures in Pa, speeds in m s-1.
+``p = B_k ((rho/rho0_k)^gamma - 1)``. The paper's: one ``B`` for both phases, so each
+phase has its own reference sound speed ``c0_k = sqrt(gamma B / rho0_k)``. With
+``equal_sound_speeds`` each phase has ``B_k = rho0_k c0^2 / gamma`` instead, one ``c0``
+for both. Densities in kg m-3, pressures in Pa, speeds in m s-1.
 """
 
 import numpy as np
@@ -70,36 +71,63 @@ def density_from_pressure_np(
     return np.asarray(rest_density) * np.power(1.0 + np.asarray(p) / b, 1.0 / gamma)
 
 
+def reference_pressure_of_phase(
+    reference_pressure: float, rest_density_heavy: float, equal_sound_speeds: bool, rest
+):
+    """``B_k`` of the phase of rest density ``rest`` (kg m-3; a number or an array):
+    ``B`` itself, or ``B rho0_k / rho0_heavy`` with ``equal_sound_speeds``, Pa."""
+    if equal_sound_speeds:
+        return reference_pressure * rest / rest_density_heavy
+    return reference_pressure
+
+
 @ti.data_oriented
 class TaitEquationOfState:
-    """The Tait law with its reference pressure ``B`` (Pa) and exponent ``gamma``, for
-    a particle of rest density ``rest`` (kg m-3)."""
+    """The Tait law with the dense phase's reference pressure ``B`` (Pa), exponent
+    ``gamma``, and either one ``B`` for both phases or one sound speed
+    (``equal_sound_speeds``), for a particle of rest density ``rest`` (kg m-3)."""
 
-    def __init__(self, reference_pressure: float, gamma: float) -> None:
+    def __init__(
+        self,
+        reference_pressure: float,
+        gamma: float,
+        rest_density_heavy: float = 1.0,
+        equal_sound_speeds: bool = False,
+    ) -> None:
         self.reference_pressure = reference_pressure
         self.gamma = gamma
+        self.rest_density_heavy = rest_density_heavy
+        self.equal_sound_speeds = equal_sound_speeds
+
+    @ti.func
+    def phase_reference_pressure(self, rest):
+        """``B_k`` of the phase of rest density ``rest``, Pa."""
+        b = self.reference_pressure
+        if ti.static(self.equal_sound_speeds):
+            b = self.reference_pressure * rest / self.rest_density_heavy
+        return b
 
     @ti.func
     def pressure(self, rho, rest):
         """:func:`pressure`, Pa."""
-        return pressure(rho, rest, self.reference_pressure, self.gamma)
+        return pressure(rho, rest, self.phase_reference_pressure(rest), self.gamma)
 
     @ti.func
     def sound_speed(self, rho, rest):
         """:func:`sound_speed`, m s-1."""
-        return sound_speed(rho, rest, self.reference_pressure, self.gamma)
+        return sound_speed(rho, rest, self.phase_reference_pressure(rest), self.gamma)
 
     @ti.func
     def density(self, p, rest):
         """:func:`density_from_pressure`, kg m-3."""
-        return density_from_pressure(p, rest, self.reference_pressure, self.gamma)
+        return density_from_pressure(p, rest, self.phase_reference_pressure(rest), self.gamma)
 
     @ti.func
-    def density_jump(self, rho, p, dp):
+    def density_jump(self, rho, rest, p, dp):
         """:func:`density_jump`, kg m-3."""
-        return density_jump(rho, p, self.reference_pressure, self.gamma, dp)
+        return density_jump(rho, p, self.phase_reference_pressure(rest), self.gamma, dp)
 
     @ti.func
     def reference_sound_speed(self, rest):
-        """``c0_k = sqrt(gamma B / rho0_k)``, m s-1."""
-        return ti.sqrt(self.gamma * self.reference_pressure / rest)
+        """``c0_k = sqrt(gamma B_k / rho0_k)``, m s-1."""
+        return ti.sqrt(self.gamma * self.phase_reference_pressure(rest) / rest)

@@ -77,7 +77,7 @@ def build_initial_state(
             z, dense_depth, nz * dp, case.density_light, case.density_heavy, case.gravity
         )
         density = density_from_pressure_np(
-            p, rest, parameters.reference_pressure, scheme.eos_exponent
+            p, rest, parameters.reference_pressure_of(rest), scheme.eos_exponent
         )
     else:
         density = rest.astype(float)

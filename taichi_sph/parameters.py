@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from .cases import Case, case_of
 from .config import SimulationConfig
-from .equation_of_state import reference_pressure
+from .equation_of_state import reference_pressure, reference_pressure_of_phase
 from .smoothing_kernels import boundary_w0
 
 SMOOTHING_LENGTH_HEADROOM = 1.15
@@ -33,7 +33,11 @@ class Parameters:
     sound_speed: float
     """Reference sound speed of the dense phase ``c0 = factor * sqrt(2 g H)``, m s-1."""
     reference_pressure: float
-    """Tait ``B = rho_heavy c0^2 / gamma``, shared by both phases, Pa."""
+    """Tait ``B = rho_heavy c0^2 / gamma`` of the dense phase, Pa."""
+    equal_sound_speeds: bool
+    """Each phase has ``B_k = B rho0_k / rho_heavy`` (one ``c0``); else all share ``B``."""
+    density_heavy: float
+    """Rest density of the dense phase, kg m-3."""
     eos_exponent: float
     """Tait ``gamma``."""
     alpha: float
@@ -63,9 +67,18 @@ class Parameters:
         """Seconds per unit of ``t*`` (ConfigError where it is undefined)."""
         return self.case.time_scale
 
+    def reference_pressure_of(self, rest_density):
+        """Tait ``B_k`` of the phase of rest density ``rest_density`` (a number or an
+        array, kg m-3), Pa."""
+        return reference_pressure_of_phase(
+            self.reference_pressure, self.density_heavy, self.equal_sound_speeds, rest_density
+        )
+
     def sound_speed_of(self, rest_density: float) -> float:
         """Reference sound speed of the phase of rest density ``rest_density``, m s-1."""
-        return math.sqrt(self.eos_exponent * self.reference_pressure / rest_density)
+        return math.sqrt(
+            self.eos_exponent * self.reference_pressure_of(rest_density) / rest_density
+        )
 
 
 def derive(config: SimulationConfig) -> Parameters:
@@ -81,6 +94,8 @@ def derive(config: SimulationConfig) -> Parameters:
         max_smoothing_length=h0 * SMOOTHING_LENGTH_HEADROOM,
         sound_speed=c0,
         reference_pressure=reference_pressure(case.density_heavy, c0, scheme.eos_exponent),
+        equal_sound_speeds=scheme.equal_sound_speeds,
+        density_heavy=case.density_heavy,
         eos_exponent=scheme.eos_exponent,
         alpha=(
             scheme.alpha if scheme.alpha is not None else 8.0 * case.kinematic_viscosity / (h0 * c0)

@@ -68,7 +68,7 @@ class SchemeTerms:
 
     @ti.func
     def update_particle(self, fluid: ti.template(), i):
-        """Tait EOS per phase with one common ``B`` (SCHEME.md "Equation of state"), and
+        """Tait EOS per phase (SCHEME.md "Equation of state"), and
         the per-particle factors of the pair terms, from particle ``i``'s density."""
         rho, rest = fluid.density[i], fluid.rest_density[i]
         p = self.eos.pressure(rho, rest)
@@ -82,7 +82,12 @@ def build_scheme(scheme: SchemeConfig, parameters: Parameters, gravity: float) -
     """The terms of ``scheme``, with the coefficients of ``parameters`` and gravity
     ``gravity`` (m s-2)."""
     dp = parameters.particle_spacing
-    eos = TaitEquationOfState(parameters.reference_pressure, scheme.eos_exponent)
+    eos = TaitEquationOfState(
+        parameters.reference_pressure,
+        scheme.eos_exponent,
+        parameters.density_heavy,
+        parameters.equal_sound_speeds,
+    )
     pair_smoothing_length = PairSmoothingLength(scheme.pair_smoothing_length == "mean")
     return SchemeTerms(
         eos=eos,

@@ -38,6 +38,14 @@ class SchemeConfig:
         ``c0 = factor * v_max`` for the dense phase *(choice: 10, Mach 0.1)*.
     eos_exponent:
         Tait ``gamma`` (7).
+    equal_sound_speeds:
+        Give each phase its own ``B_k = rho0_k c0^2 / gamma``, so both have the sound
+        speed ``c0`` (off: the paper's one ``B = rho_heavy c0^2 / gamma``, with which the
+        light phase's ``c0`` is ``sqrt(1/s)`` times larger). With one ``B`` the dense
+        column is compressed more than the light one at the same depth, which adds
+        about ``g H / (2 c0^2)`` to the columns' reduced gravity (0.25 % at today's
+        ``c0``, 1 % at half of it); with one ``c0`` both are compressed alike and the
+        error is of second order, so ``c0`` can be lowered further *(choice)*.
     alpha:
         Artificial-viscosity coefficient; ``None`` derives it from
         ``nu = alpha h c0 / 8`` with the case's kinematic viscosity.
@@ -132,6 +140,7 @@ class SchemeConfig:
     pair_smoothing_length: str = "mean"
     sound_speed_factor: float = 10.0
     eos_exponent: float = 7.0
+    equal_sound_speeds: bool = False
     alpha: float | None = None
     signal_velocity_relative: bool = False
     tensile_correction: bool = True

@@ -245,6 +245,7 @@ class Solver:
                             h_ij,
                             c0_i,
                             rho_i,
+                            rest_i,
                             p_i,
                             self.fluid.density[j],
                             r_ij.y,
