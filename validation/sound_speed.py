@@ -13,6 +13,12 @@ more; with ``equal_sound_speeds`` both alike); the dense and light
 Froude numbers; h/H; kinetic over released buoyancy energy at t* = 2.55 and 5.7; the
 viscosity, wall and shifting shares of the energy budget at t* = 5.7 (over the
 release); the steps and the wall time. Run files go to ``--out``.
+
+    python validation/sound_speed.py --static 6 --factors 10 7 5 4 3 --s 0.976 0.91
+
+runs the static two-layer tank of ``static_factors.py`` (0.6 m x 0.2 m, 60 x 20) to
+``--static`` seconds instead: the other side of the trade-off, the particle noise
+(interface departure, rms speed, pressure departure from hydrostatic).
 """
 
 import argparse
@@ -20,6 +26,7 @@ import json
 from pathlib import Path
 
 from energy_budget import kinetic_over_released_at
+from static_factors import static_output, static_row
 
 from taichi_sph.config import CaseConfig, OutputConfig, SimulationConfig, scheme_preset
 from taichi_sph.diagnostics import reduced_gravity_of_columns
@@ -41,6 +48,22 @@ def compression_error(config: SimulationConfig) -> float:
     return g_reduced / (1.0 - config.case.density_ratio) - 1.0
 
 
+def static_tanks(args: argparse.Namespace) -> None:
+    """The static-tank table over ``args.s`` and ``args.factors``."""
+    print(
+        "| s | factor | RMS departure (dp) | crossed (%) | rms speed (m/s) | p noise (Pa) "
+        "| wall (s) |"
+    )
+    print("|---" * 7 + "|")
+    for s in args.s:
+        case = CaseConfig(name="static", nx=60, tank_length=0.6, density_light=1000.0 * s)
+        output = static_output(case, args.static)
+        for factor in args.factors:
+            scheme = scheme_preset(args.scheme, **dict(args.set), sound_speed_factor=factor)
+            config = SimulationConfig(case=case, scheme=scheme, output=output)
+            print(f"| {s} | {factor:g} | {static_row(config)} |", flush=True)
+
+
 def _setting(text: str) -> tuple[str, object]:
     key, _, value = text.partition("=")
     return key, json.loads(value)
@@ -54,7 +77,11 @@ def main() -> None:
     parser.add_argument("--scheme", default="improved")
     parser.add_argument("--set", type=_setting, action="append", default=[])
     parser.add_argument("--out", type=Path, default=Path("results/sound-speed"))
+    parser.add_argument("--static", type=float, help="run the static tank to this time, s")
     args = parser.parse_args()
+    if args.static is not None:
+        static_tanks(args)
+        return
     args.out.mkdir(parents=True, exist_ok=True)
     print(
         "| s | factor | c0 (m/s) | g' error (%) | Fr_H dense / light | h/H "

@@ -51,13 +51,8 @@ def main() -> None:
     parser.add_argument("--only", default="", help="run the variants whose label contains this")
     args = parser.parse_args()
     case = CaseConfig(name="static", nx=args.nx, tank_length=0.6, density_light=args.light)
-    dp, scale = case.particle_spacing, case.time_scale
     buoyancy = (case.density_heavy - case.density_light) * case.gravity * case.tank_depth
-    output = OutputConfig(
-        t_star_end=args.seconds / scale,
-        output_interval=args.seconds / scale / 12,
-        snapshot_t_star=(args.seconds / scale,),
-    )
+    output = static_output(case, args.seconds)
     print(
         f"s = {case.density_ratio:.3f}, {case.nx} x {case.nz}, to t = {args.seconds:g} s; "
         f"(rho2 - rho1) g H = {buoyancy:.0f} Pa"
@@ -70,28 +65,43 @@ def main() -> None:
         if args.only not in label:
             continue
         config = SimulationConfig(case=case, scheme=scheme_preset(preset, **changes), output=output)
-        start = time.perf_counter()
-        result = run(config)
-        ds = result.dataset
-        if not result.completed:
-            print(f"| {label} | {result.status} | | | | |")
-            continue
-        last = ds.isel(snapshot=-1)
-        fluid = last.particle_phase.values < 2
-        x, z = last.particle_x.values[fluid], last.particle_z.values[fluid]
-        speed = last.particle_speed.values[fluid]
-        p = last.particle_pressure.values[fluid]
-        dense_depth = np.full_like(x, (case.nz // 2) * dp)
-        p_rest = hydrostatic_pressure(
-            z, dense_depth, case.tank_depth, case.density_light, case.density_heavy, case.gravity
-        )
-        print(
-            f"| {label} | {float(ds.interface_rms_departure.max()) / dp:.2f} | "
-            f"{100 * float(ds.crossed_fraction.max()):.2f} | "
-            f"{np.sqrt(np.mean(speed**2)):.4f} | {np.sqrt(np.mean((p - p_rest) ** 2)):.0f} | "
-            f"{time.perf_counter() - start:.0f} |",
-            flush=True,
-        )
+        print(f"| {label} | {static_row(config)} |", flush=True)
+
+
+def static_output(case: CaseConfig, seconds: float) -> OutputConfig:
+    """Output every twelfth of ``seconds`` (s) and a snapshot at the end."""
+    return OutputConfig(
+        t_star_end=seconds / case.time_scale,
+        output_interval=seconds / case.time_scale / 12,
+        snapshot_t_star=(seconds / case.time_scale,),
+    )
+
+
+def static_row(config: SimulationConfig) -> str:
+    """Runs the static tank ``config`` and returns its table cells: worst RMS
+    departure (dp), worst share across (%), rms speed (m/s) and pressure departure
+    from hydrostatic (Pa) at the end, wall seconds (or the failure)."""
+    case, dp = config.case, config.case.particle_spacing
+    start = time.perf_counter()
+    result = run(config)
+    ds = result.dataset
+    if not result.completed:
+        return f"{result.status} | | | |"
+    last = ds.isel(snapshot=-1)
+    fluid = last.particle_phase.values < 2
+    x, z = last.particle_x.values[fluid], last.particle_z.values[fluid]
+    speed = last.particle_speed.values[fluid]
+    p = last.particle_pressure.values[fluid]
+    dense_depth = np.full_like(x, (case.nz // 2) * dp)
+    p_rest = hydrostatic_pressure(
+        z, dense_depth, case.tank_depth, case.density_light, case.density_heavy, case.gravity
+    )
+    return (
+        f"{float(ds.interface_rms_departure.max()) / dp:.2f} | "
+        f"{100 * float(ds.crossed_fraction.max()):.2f} | "
+        f"{np.sqrt(np.mean(speed**2)):.4f} | {np.sqrt(np.mean((p - p_rest) ** 2)):.0f} | "
+        f"{time.perf_counter() - start:.0f}"
+    )
 
 
 if __name__ == "__main__":
