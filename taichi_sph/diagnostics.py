@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .equation_of_state import compression_energy_np
 from .smoothing_kernels import wendland_c2_np
 
 FRONT_THRESHOLD = 0.5
@@ -211,6 +212,19 @@ def kinetic_energy(mass: np.ndarray, u: np.ndarray, w: np.ndarray) -> float:
 def potential_energy(mass: np.ndarray, z: np.ndarray, gravity: float) -> float:
     """``sum m g z`` above the bed ``z = 0``, J m-1."""
     return float(gravity * np.sum(mass * z))
+
+
+def compression_energy(
+    mass: np.ndarray,
+    density: np.ndarray,
+    rest_density: np.ndarray,
+    reference_pressure: np.ndarray | float,
+    gamma: float,
+) -> float:
+    """``sum m e(rho)``, the Tait compression energy of the particles (each with its
+    phase's ``B``, Pa), J m-1."""
+    e = compression_energy_np(density, rest_density, reference_pressure, gamma)
+    return float(np.sum(np.asarray(mass, dtype=float) * e))
 
 
 def buoyancy_energy(

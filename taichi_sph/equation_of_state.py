@@ -45,6 +45,24 @@ def density_jump(rho, p, b, gamma, dp):
     return rho * inv_gamma * x * (1.0 + 0.5 * (inv_gamma - 1.0) * x)
 
 
+@ti.func
+def compression_energy(rho, rest_density, b, gamma):
+    """Tait compression energy per unit mass, ``e = int_{rho0}^{rho} p/rho'^2 drho' =
+    (B/rho0) ((x^(gamma-1) - 1)/(gamma - 1) + 1/x - 1)`` with ``x = rho/rho0``: zero at
+    rest density and positive either side, J kg-1."""
+    x = rho / rest_density
+    return b / rest_density * ((ti.pow(x, gamma - 1.0) - 1.0) / (gamma - 1.0) + 1.0 / x - 1.0)
+
+
+def compression_energy_np(
+    rho: np.ndarray, rest_density: np.ndarray, b: np.ndarray | float, gamma: float
+) -> np.ndarray:
+    """numpy twin of :func:`compression_energy`, J kg-1."""
+    rest = np.asarray(rest_density, dtype=float)
+    x = np.asarray(rho, dtype=float) / rest
+    return np.asarray(b) / rest * ((x ** (gamma - 1.0) - 1.0) / (gamma - 1.0) + 1.0 / x - 1.0)
+
+
 def density_jump_np(
     rho: np.ndarray, p: np.ndarray, b: float, gamma: float, dp: np.ndarray
 ) -> np.ndarray:
@@ -126,6 +144,11 @@ class TaitEquationOfState:
     def density_jump(self, rho, rest, p, dp):
         """:func:`density_jump`, kg m-3."""
         return density_jump(rho, p, self.phase_reference_pressure(rest), self.gamma, dp)
+
+    @ti.func
+    def compression_energy(self, rho, rest):
+        """:func:`compression_energy`, J kg-1."""
+        return compression_energy(rho, rest, self.phase_reference_pressure(rest), self.gamma)
 
     @ti.func
     def reference_sound_speed(self, rest):

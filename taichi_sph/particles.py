@@ -20,7 +20,8 @@ class FluidParticles:
     ``advection_velocity`` (``v + eps xi``, the XSPH-corrected velocity that moves
     particles, m s-1), ``xsph_sum`` (the XSPH sum ``xi``, m s-1),
     ``acceleration`` (m s-2), ``density``, ``rest_density`` (kg m-3),
-    ``density_rate`` (kg m-3 s-1), ``pressure`` (Pa), ``sound_speed`` (m s-1),
+    ``density_rate`` (kg m-3 s-1; ``diffusion_rate``: the density diffusion's share
+    of it, kept for the energy budget), ``pressure`` (Pa), ``sound_speed`` (m s-1),
     ``specific_volume`` (``1/density``, m3 kg-1), ``tensile_stress`` (the tensile
     correction's ``R_k = 0.01 |p_k| / rho_k^2``, m5 kg-1 s-2, zero where ``p >= 0``),
     ``smoothing_length`` (m), ``mass`` (kg m-1), ``phase`` (:class:`ParticleKind`),
@@ -41,6 +42,7 @@ class FluidParticles:
         "density",
         "rest_density",
         "density_rate",
+        "diffusion_rate",
         "smoothing_length",
         "mass",
         "displacement",
@@ -136,6 +138,7 @@ class FluidParticles:
             density=state.density,
             rest_density=state.rest_density,
             density_rate=np.zeros(n),
+            diffusion_rate=np.zeros(n),
             smoothing_length=state.smoothing_length,
             mass=state.mass,
             budget_mass=state.mass,

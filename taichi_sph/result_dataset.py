@@ -83,6 +83,14 @@ VARIABLES: dict[str, dict[str, str]] = {
         "long_name": "potential energy of the fluid above the bed per unit width",
         "units": "J m-1",
     },
+    "compression_energy": {
+        "long_name": "compression energy of the fluid per unit width",
+        "units": "J m-1",
+        "comment": (
+            "sum of m e(rho), e = integral of p / rho^2 d rho from the rest density (Tait "
+            "law, each phase's B): the weakly compressible fluid's elastic energy"
+        ),
+    },
     "buoyancy_energy": {
         "long_name": "potential energy of the dense fluid's excess weight per unit width",
         "units": "J m-1",
@@ -201,6 +209,7 @@ class RunRecord:
     bed_pressure: list[np.ndarray] = field(default_factory=list)
     kinetic_energy: list[float] = field(default_factory=list)
     potential_energy: list[float] = field(default_factory=list)
+    compression_energy: list[float] = field(default_factory=list)
     buoyancy_energy: list[float] = field(default_factory=list)
     term_work: list[np.ndarray] = field(default_factory=list)
     interface_rms_departure: list[float] = field(default_factory=list)
@@ -315,6 +324,7 @@ def build_run_dataset(
         "bed_pressure": (("t_star", "x"), _padded(record.bed_pressure, (nx,), n_t)),
         "kinetic_energy": (("t_star",), _padded(record.kinetic_energy, (), n_t)),
         "potential_energy": (("t_star",), _padded(record.potential_energy, (), n_t)),
+        "compression_energy": (("t_star",), _padded(record.compression_energy, (), n_t)),
         "buoyancy_energy": (("t_star",), _padded(record.buoyancy_energy, (), n_t)),
         "interface_rms_departure": (("t_star",), _padded(record.interface_rms_departure, (), n_t)),
         "crossed_fraction": (("t_star",), _padded(record.crossed_fraction, (), n_t)),
@@ -335,6 +345,7 @@ def build_run_dataset(
                 _padded(record.term_work, (len(PARTICLE_TERMS),), n_t).T,
                 _padded(record.kinetic_energy, (), n_t),
                 _padded(record.potential_energy, (), n_t),
+                _padded(record.compression_energy, (), n_t),
             ),
         )
     snapshot_times = np.asarray(record.snapshot_t_star, dtype=float)

@@ -20,6 +20,7 @@ from .checkpoint import Checkpoint, Checkpointer, CheckpointPolicy, check_resuma
 from .config import SimulationConfig
 from .health import SimulationError
 from .interruption import INTERRUPTED, Interrupted, StopRequest
+from .parameters import derive
 from .preflight import check_memory
 from .progress import RunProgress
 from .result_dataset import RunRecord, build_run_dataset, config_attributes
@@ -76,7 +77,7 @@ def record_output(
     z_edges: np.ndarray,
 ) -> None:
     """Append the diagnostics of one snapshot to ``record``."""
-    geometry = geometry_of(config)
+    geometry, parameters = geometry_of(config), derive(config)
     volume, dense = snap.volume, snap.dense
     fronts, depths = diag.fronts_and_depths(snap.x, volume, dense, geometry)
     pressure, fraction = diag.kernel_profiles(
@@ -99,6 +100,15 @@ def record_output(
     )
     record.kinetic_energy.append(diag.kinetic_energy(snap.mass, snap.u, snap.w))
     record.potential_energy.append(diag.potential_energy(snap.mass, snap.z, geometry.gravity))
+    record.compression_energy.append(
+        diag.compression_energy(
+            snap.mass,
+            snap.density,
+            snap.rest_density,
+            parameters.reference_pressure_of(snap.rest_density),
+            parameters.eos_exponent,
+        )
+    )
     record.buoyancy_energy.append(
         diag.buoyancy_energy(snap.mass, snap.z, dense, config.case.density_ratio, geometry.gravity)
     )

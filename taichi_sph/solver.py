@@ -127,8 +127,13 @@ class Solver:
         self._density_rate_and_xsph()
 
     def shepard_reinitialise(self) -> None:
-        """Shepard-filter the densities (:class:`~taichi_sph.continuity.ShepardFilter`)."""
+        """Shepard-filter the densities (:class:`~taichi_sph.continuity.ShepardFilter`),
+        booking the compression energy it adds to the energy budget."""
+        if self.budget:
+            self.integrator.book_shepard(-1.0)
         self.terms.shepard.reinitialise(self.fluid, self.neighbourhood.lists)
+        if self.budget:
+            self.integrator.book_shepard(1.0)
 
     @ti.kernel
     def _update_particles(self):
@@ -216,6 +221,7 @@ class Solver:
             x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
             h_i = self.fluid.smoothing_length[i]
             rate = 0.0
+            diffusion = 0.0
             xsph = ti.Vector([0.0, 0.0])
             grad_c = ti.Vector([0.0, 0.0])
             phase_i, rest_i = self.fluid.phase[i], self.fluid.rest_density[i]
@@ -241,7 +247,7 @@ class Solver:
                 )
                 if ti.static(self.terms.density_diffusion.active):  # noqa: SIM102 (compile-time)
                     if self.fluid.phase[j] == phase_i:
-                        rate += self.terms.density_diffusion.pair(
+                        diffusion_ij = self.terms.density_diffusion.pair(
                             h_ij,
                             c0_i,
                             rho_i,
@@ -252,6 +258,9 @@ class Solver:
                             self.fluid.mass[j] / self.fluid.density[j],
                             f,
                         )
+                        rate += diffusion_ij
+                        if ti.static(self.budget):
+                            diffusion += diffusion_ij
             if ti.static(len(self._continuity_walls) > 0):
                 radius = self.neighbourhood.support_radius()
                 first_row, last_row = self.geometry.rows_within(x_i, radius)
@@ -261,6 +270,8 @@ class Solver:
                             i, row, radius, rate, grad_c
                         )
             self.fluid.density_rate[i] = rate
+            if ti.static(self.budget and self.terms.density_diffusion.active):
+                self.fluid.diffusion_rate[i] = diffusion
             if ti.static(self.terms.shifting.active):
                 self.fluid.concentration_gradient[i] = grad_c
             self.fluid.xsph_sum[i] = xsph

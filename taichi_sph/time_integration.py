@@ -26,6 +26,9 @@ from .energy_budget import FORCE_TERMS, PARTICLE_TERMS
 HYDROSTATIC_TERM = PARTICLE_TERMS.index("hydrostatic")
 XSPH_TERM = PARTICLE_TERMS.index("xsph")
 SHIFTING_TERM = PARTICLE_TERMS.index("shifting")
+COMPRESSION_TERM = PARTICLE_TERMS.index("compression")
+DIFFUSION_TERM = PARTICLE_TERMS.index("density_diffusion")
+SHEPARD_TERM = PARTICLE_TERMS.index("shepard")
 
 
 @ti.func
@@ -174,9 +177,13 @@ class MidpointIntegrator:
             h = half_step_smoothing_length(self.fluid.smoothing_length[i], dt, rate, rho)
             self.fluid.smoothing_length[i] = h
             self.neighbourhood.widen(h)
-            self.fluid.density[i] = rho + 0.5 * dt * rate
+            rho_half = rho + 0.5 * dt * rate
+            self.fluid.density[i] = rho_half
             self.terms.update_particle(self.fluid, i)
             self.neighbourhood.displace(i, 0.5 * dt * self.fluid.advection_velocity[i])
+            if ti.static(self.budget):
+                p_old = self.terms.eos.pressure(rho, self.fluid.rest_density[i])
+                self._book_compression(i, dt, rho, p_old, rho_half, self.fluid.pressure[i])
 
     @ti.func
     def _kick_and_drift(self, dt, damping):
@@ -219,6 +226,21 @@ class MidpointIntegrator:
         self.fluid.term_work[i] = work
 
     @ti.func
+    def _book_compression(self, i, dt, rho_old, p_old, rho_new, p_new):
+        # Energy budget: the compression energy m w drho of a half step's density change
+        # drho = dt/2 D, w the trapezoidal mean of p/rho^2, split between the continuity
+        # rate and the density diffusion's share of D (energy_budget).
+        p_old64, p_new64 = ti.cast(p_old, ti.f64), ti.cast(p_new, ti.f64)
+        rho_old64, rho_new64 = ti.cast(rho_old, ti.f64), ti.cast(rho_new, ti.f64)
+        w = 0.5 * (p_old64 / (rho_old64 * rho_old64) + p_new64 / (rho_new64 * rho_new64))
+        m_w_dt = ti.cast(self.fluid.mass[i], ti.f64) * w * 0.5 * ti.cast(dt, ti.f64)
+        diffusion = ti.cast(self.fluid.diffusion_rate[i], ti.f64)
+        work = self.fluid.term_work[i]
+        work[COMPRESSION_TERM] += m_w_dt * (ti.cast(self.fluid.density_rate[i], ti.f64) - diffusion)
+        work[DIFFUSION_TERM] += m_w_dt * diffusion
+        self.fluid.term_work[i] = work
+
+    @ti.func
     def _finish(self, dt):
         # XSPH shift (and particle shifting), rho^{n+1} = rho^{n+1/2} + dt/2 D^{n+1},
         # h^{n+1}; store v^ = v + eps xi; and the next step's dt from the new state.
@@ -239,8 +261,12 @@ class MidpointIntegrator:
                 if ti.static(self.budget):
                     self._book_lift(i, SHIFTING_TERM, ti.cast(shifting.y, ti.f64))
             self.neighbourhood.displace(i, shift)
-            rho_new = self.fluid.density[i] + 0.5 * dt * self.fluid.density_rate[i]
+            rho_half = self.fluid.density[i]
+            rho_new = rho_half + 0.5 * dt * self.fluid.density_rate[i]
             self.fluid.density[i] = rho_new
+            if ti.static(self.budget):
+                p_new = self.terms.eos.pressure(rho_new, self.fluid.rest_density[i])
+                self._book_compression(i, dt, rho_half, self.fluid.pressure[i], rho_new, p_new)
             h_new = full_step_smoothing_length(
                 self.fluid.smoothing_length[i], dt, self.fluid.density_rate[i], rho_new
             )
@@ -251,6 +277,20 @@ class MidpointIntegrator:
                 self._time_step[None],
                 self.terms.time_step.of_particle(self.fluid, i, h_new, rho_new),
             )
+
+    @ti.kernel
+    def book_shepard(self, sign: float):
+        """Energy budget: add ``sign m e(rho)`` to each particle's ``shepard`` term;
+        called with -1 before the Shepard filter and +1 after it, it books the
+        compression energy the filter adds, ``m (e(rho') - e(rho))``."""
+        for i in range(self.fluid.n):
+            rho = ti.cast(self.fluid.density[i], ti.f64)
+            rest = ti.cast(self.fluid.rest_density[i], ti.f64)
+            mass = ti.cast(self.fluid.mass[i], ti.f64)
+            work = self.fluid.term_work[i]
+            e = self.terms.eos.compression_energy(rho, rest)
+            work[SHEPARD_TERM] += ti.cast(sign, ti.f64) * mass * e
+            self.fluid.term_work[i] = work
 
     @ti.kernel
     def _advection_velocity_from_xsph(self):

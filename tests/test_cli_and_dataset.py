@@ -89,6 +89,7 @@ def test_dataset_follows_the_contract(tiny_run, tmp_path):
         "bed_pressure",
         "kinetic_energy",
         "potential_energy",
+        "compression_energy",
         "front_speed",
         "froude_number",
         "particle_x",

@@ -1,6 +1,8 @@
 """The energy budget closes: the terms of ``term_work`` sum to the change of the fluid's
-kinetic plus potential energy, for both presets (every force term, the hydrostatic
-split, particle shifting), so no term of the scheme goes unbooked."""
+kinetic, potential and compression energy, for both presets and with density
+diffusion (every force term, the hydrostatic split, particle shifting, the Shepard
+filter, the continuity equation and the diffusion's density changes), so no term of
+the scheme goes unbooked."""
 
 import dataclasses
 
@@ -9,16 +11,29 @@ import pytest
 
 from taichi_sph import run
 from taichi_sph.config import RuntimeConfig
-from taichi_sph.energy_budget import PARTICLE_TERMS, TERMS, with_residual
+from taichi_sph.energy_budget import (
+    COMPRESSION_TERMS,
+    MECHANICAL_TERMS,
+    PARTICLE_TERMS,
+    TERMS,
+    with_residual,
+)
 
 from .helpers import TINY, improved
 
 CLOSURE = 1e-9
-"""Largest residual allowed, relative to the sum of the terms' magnitudes. Each term is
-booked by an identity that is exact in exact arithmetic (the kick's work, the drift's
-potential energy), so in f64 the residual is round-off: measured at most 1.5e-12
-(improved, 40 x 4 to t* = 0.5) and 2e-14 (paper). A term left out would leave a
-residual of its own size, 1e-3 of the sum or more in these runs."""
+"""Largest residual of the kinetic plus potential energy allowed, relative to the sum of
+those terms' magnitudes. Each is booked by an identity that is exact in exact arithmetic
+(the kick's work, the drift's potential energy), so in f64 the residual is round-off:
+measured at most 1.5e-12 (improved, 40 x 4 to t* = 0.5) and 2e-14 (paper). A term left
+out would leave a residual of its own size, 1e-3 of the sum or more in these runs."""
+COMPRESSION_CLOSURE = 2e-5
+"""Largest residual of the compression energy allowed, relative to the sum of all the
+terms' magnitudes: the trapezoidal rule for ``int p/rho^2 drho`` over each half step
+errs at third order in the density change, measured 9.5e-6 (paper, whose repulsive
+walls jolt the densities), 8e-9 (improved). Halving dt shrinks it
+(:func:`test_the_compression_residual_is_the_trapezoids_error`); a term left out (the
+Shepard filter's, 0.2-0.6 of the sum here) would exceed it by far."""
 
 
 def budget(config):
@@ -28,32 +43,70 @@ def budget(config):
     return ds, work, residual
 
 
-@pytest.mark.parametrize("preset", ["paper", "improved"])
-def test_the_terms_sum_to_the_change_of_kinetic_plus_potential_energy(preset):
-    config = TINY if preset == "paper" else improved(TINY)
+def split_residuals(ds) -> tuple[np.ndarray, np.ndarray]:
+    """The residuals of the kinetic plus potential energy and of the compression
+    energy, each against its own terms (J m-1, along t_star)."""
+    mechanical = ds.kinetic_energy + ds.potential_energy
+    compression = ds.compression_energy
+    by_group = [
+        (energy - energy[0] - ds.term_work.sel(term=list(terms)).sum("term")).values
+        for energy, terms in ((mechanical, MECHANICAL_TERMS), (compression, COMPRESSION_TERMS))
+    ]
+    return by_group[0], by_group[1]
+
+
+@pytest.mark.parametrize("preset", ["paper", "improved", "improved+diffusion"])
+def test_the_terms_sum_to_the_change_of_kinetic_potential_and_compression_energy(preset):
+    config = {
+        "paper": TINY,
+        "improved": improved(TINY),
+        "improved+diffusion": improved(TINY, density_diffusion=0.1),
+    }[preset]
     ds, work, residual = budget(config)
     assert list(ds.term.values) == list(TERMS)
     assert ds.term_work.attrs["units"] == "J m-1"
     assert np.all(work[:, 0] == 0.0), "cumulative from gate removal (the first output)"
     scale = np.abs(work).sum(axis=0)
     assert np.all(scale[1:] > 0.0)
-    assert np.all(np.abs(residual) <= CLOSURE * scale)
-    energy = ds.kinetic_energy + ds.potential_energy
+    mechanical, compression = split_residuals(ds)
+    mechanical_scale = np.abs(ds.term_work.sel(term=list(MECHANICAL_TERMS)).values).sum(axis=0)
+    assert np.all(np.abs(mechanical) <= CLOSURE * mechanical_scale)
+    assert np.all(np.abs(compression) <= COMPRESSION_CLOSURE * scale)
+    energy = ds.kinetic_energy + ds.potential_energy + ds.compression_energy
     assert np.allclose(work.sum(axis=0) + residual, energy - energy[0], rtol=0, atol=1e-12)
     by_term = dict(zip(PARTICLE_TERMS, work[:, -1], strict=True))
     assert by_term["pressure"] != 0.0 and by_term["walls"] != 0.0
     assert by_term["viscosity"] < 0.0, "artificial viscosity only dissipates"
+    assert by_term["compression"] != 0.0 and by_term["shepard"] != 0.0
+    assert (by_term["density_diffusion"] != 0.0) == (preset == "improved+diffusion")
     if preset == "paper":  # plain gravity, no shifting: nothing to book
         assert by_term["hydrostatic"] == 0.0 and by_term["shifting"] == 0.0
     else:
         assert by_term["hydrostatic"] != 0.0 and by_term["shifting"] != 0.0
 
 
+def test_the_compression_residual_is_the_trapezoids_error():
+    # The paper preset's (the larger) compression residual at the end of the run falls
+    # by more than 3 times when dt is halved (measured 4.4 times: third order per step,
+    # second over the run, less the longer run's extra steps): it is the quadrature's
+    # error, not a term left out, which would not shrink with dt.
+    ends = []
+    for factor in (1.0, 0.5):
+        ds, _, _ = budget(TINY.replace(scheme={"courant_factor": factor}))
+        ends.append(abs(split_residuals(ds)[1][-1]))
+    assert ends[1] < ends[0] / 3.0
+
+
 def test_the_residual_is_the_change_the_terms_miss():
     # Two output times; the terms account for all but 0.5 J/m of a 3 J/m change.
     work = np.zeros((len(PARTICLE_TERMS), 2))
     work[0, 1], work[3, 1] = 2.0, 0.5
-    full = with_residual(work, kinetic=np.array([1.0, 3.0]), potential=np.array([5.0, 6.0]))
+    full = with_residual(
+        work,
+        kinetic=np.array([1.0, 3.0]),
+        potential=np.array([5.0, 6.0]),
+        compression=np.array([0.5, 0.5]),
+    )
     assert full.shape == (len(TERMS), 2)
     assert np.array_equal(full[-1], [0.0, 0.5])
 

@@ -6,9 +6,12 @@ released by then.
 
 Prints, per run, the kinetic energy and each term of the budget in units of the
 released buoyancy energy ``buoyancy_energy(0) - buoyancy_energy(t)``. The terms change
-the kinetic plus the *whole* potential energy (whose drop near s = 1 is mostly the
-column settling, not the release), so they are compared with the release only to
-show their size; ``pressure`` carries the buoyancy's work on the flow.
+the kinetic, the *whole* potential (whose drop near s = 1 is mostly the column
+settling, not the release) and the compression energy, so they are compared with the
+release only to show their size; ``pressure`` carries the buoyancy's work on the flow.
+``net pressure`` is pressure + walls + hydrostatic + compression: the reversible
+exchange between them cancels, and what is left is what the pressure discretisation
+dissipates (negative) or makes.
 """
 
 import argparse
@@ -17,6 +20,8 @@ from taichi_sph import run
 from taichi_sph.config import CaseConfig, OutputConfig, SimulationConfig, scheme_preset
 
 TIMES = (2.55, 5.7)
+NET_PRESSURE = ("pressure", "walls", "hydrostatic", "compression")
+"""The terms whose reversible exchange cancels in their sum."""
 
 
 def main() -> None:
@@ -43,9 +48,10 @@ def main() -> None:
                     for name, value in zip(ds.term.values, at.term_work.values, strict=True)
                 )
                 kinetic = float(at.kinetic_energy) / released
+                net = float(at.term_work.sel(term=list(NET_PRESSURE)).sum()) / released
                 print(
                     f"  t* = {float(at.t_star):.2f}: released {released:.4g} J/m; "
-                    f"kinetic {kinetic:.3f}; {terms}"
+                    f"kinetic {kinetic:.3f}; {terms}; net pressure {net:+.3f}"
                 )
 
 
