@@ -14,7 +14,8 @@ midpoint step (see :mod:`~taichi_sph.time_integration`) changes ``E`` by the sum
   (SCHEME.md 2, split) otherwise;
 - ``xsph`` and ``shifting``: the potential energy gained by the part of each drift
   that is not the velocity, ``m g dz`` (the XSPH correction ``dt/2 eps xi`` of both
-  half drifts; the shifting displacement);
+  half drifts; the shifting displacement), and for ``shifting`` with its velocity
+  correction also the kinetic energy that correction changes;
 - ``compression`` and ``density_diffusion``: the compression energy stored by the
   density change of each half step, ``m w drho``, split between the continuity
   equation's rate and the diffusion's, with ``w`` the trapezoidal mean of ``p/rho^2``
@@ -48,7 +49,8 @@ TERM_WORK_COMMENT = (
     "the work of the pressure, viscosity, tensile and wall forces on the velocities; "
     "hydrostatic: the body force's work plus the potential energy gained along the "
     "velocity (zero for plain gravity, the hydrostatic split's pressure otherwise); "
-    "xsph, shifting: the potential energy gained by those displacements; compression, "
+    "xsph, shifting: the potential energy gained by those displacements (and the "
+    "kinetic energy of the shifting's velocity correction); compression, "
     "density_diffusion, shepard: the compression energy stored by the continuity "
     "equation's density change, by density diffusion and by the Shepard filter; "
     "residual: the measured change not accounted for"

@@ -28,6 +28,20 @@ def particle_shift(coefficient, h, speed, dt, concentration_gradient, max_shift)
     return shift
 
 
+@ti.func
+def velocity_gradient_pair(volume_j, v_i, v_j, grad_w):
+    """Pair term of ``grad v_i = sum_j V_j (v_j - v_i) (x) grad_i W_ij`` (entry ``a, b``:
+    ``d v_a / d x_b``), s-1."""
+    return volume_j * (v_j - v_i).outer_product(grad_w)
+
+
+@ti.func
+def shifted_velocity(v, velocity_gradient, shift):
+    """The velocity at the shifted position, ``v + (grad v) . dr`` (the first-order
+    Taylor correction of Lind et al. 2012 and Xu et al. 2009), m s-1."""
+    return v + velocity_gradient @ shift
+
+
 @ti.data_oriented
 class XSPH:
     """Particles move with ``v + eps xi``, ``xi = sum_j`` :func:`xsph_correction`."""
@@ -45,11 +59,15 @@ class XSPH:
 class FickianShifting:
     """Particle shifting with coefficient ``A`` (:func:`particle_shift`), capped at
     :data:`MAX_SHIFT` spacings a step; ``A = 0`` leaves it out (and the concentration
-    gradient is then not summed)."""
+    gradient is then not summed). With ``corrects_velocity`` a shifted particle takes
+    the velocity of the place it moves to (:func:`shifted_velocity`)."""
 
-    def __init__(self, coefficient: float, particle_spacing: float) -> None:
+    def __init__(
+        self, coefficient: float, particle_spacing: float, corrects_velocity: bool = False
+    ) -> None:
         self.coefficient = coefficient
         self.active = coefficient > 0.0
+        self.corrects_velocity = self.active and corrects_velocity
         self.max_shift = MAX_SHIFT * particle_spacing
 
     @ti.func

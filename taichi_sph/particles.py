@@ -26,6 +26,8 @@ class FluidParticles:
     correction's ``R_k = 0.01 |p_k| / rho_k^2``, m5 kg-1 s-2, zero where ``p >= 0``),
     ``smoothing_length`` (m), ``mass`` (kg m-1), ``phase`` (:class:`ParticleKind`),
     ``concentration_gradient`` (``sum_j V_j grad W_ij``, m-1, for particle shifting),
+    ``velocity_gradient`` (``d v_a / d x_b``, s-1, for the shifting's velocity
+    correction),
     ``displacement`` (path length since the last neighbour sort, m),
     ``particle_id`` (index in the initial layout; stable across reordering),
     ``term_acceleration`` (row ``k``: the acceleration of force term
@@ -71,6 +73,7 @@ class FluidParticles:
         self.budget_mass = ti.field(real, n)
         self._budget_mass_scratch = ti.field(real, n)
         self.term_acceleration = ti.Matrix.field(len(FORCE_TERMS), 2, real, n)
+        self.velocity_gradient = ti.Matrix.field(2, 2, real, n)
         self.term_work = ti.Vector.field(len(PARTICLE_TERMS), ti.f64, n)
         self._term_work_scratch = ti.Vector.field(len(PARTICLE_TERMS), ti.f64, n)
         self.scratch_density = ti.field(real, n)

@@ -107,7 +107,7 @@ def build_scheme(scheme: SchemeConfig, parameters: Parameters, gravity: float) -
         ),
         density_diffusion=SamePhaseDensityDiffusion(scheme.density_diffusion, eos, gravity),
         xsph=XSPH(scheme.xsph_eps),
-        shifting=FickianShifting(scheme.particle_shifting, dp),
+        shifting=FickianShifting(scheme.particle_shifting, dp, scheme.shifting_velocity_correction),
         shepard=ShepardFilter(
             scheme.shepard_interval, scheme.smoothing_length_factor, pair_smoothing_length
         ),

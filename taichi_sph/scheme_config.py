@@ -116,6 +116,11 @@ class SchemeConfig:
         particles of a sheared flow evenly spread; 0 (the paper's) turns it off,
         2 is Lind's value. Meant for a lid: at a free surface it would push
         particles outwards.
+    shifting_velocity_correction:
+        A shifted particle takes the velocity of the place it moves to, ``v += (grad
+        v) . dr`` with ``grad v = sum_j V_j (v_j - v_i) (x) grad W_ij`` over its fluid
+        neighbours (Lind et al. 2012; off: the particle keeps its velocity, and a
+        shift across a shear layer carries momentum across it) *(choice)*.
     xsph_eps:
         XSPH coefficient ``eps`` (0.5).
     shepard_interval:
@@ -158,6 +163,7 @@ class SchemeConfig:
     hydrostatic_split: bool = False
     pressure_gradient: str = "monaghan"
     particle_shifting: float = 0.0
+    shifting_velocity_correction: bool = False
     xsph_eps: float = 0.5
     shepard_interval: int = 40
     courant_factor: float = 1.0

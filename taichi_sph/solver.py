@@ -29,7 +29,7 @@ from .health import HEALTH_CHECK_INTERVAL, HealthMonitor, SimulationError
 from .initial_conditions import InitialState, build_initial_state
 from .neighbour_grid import PAIR_LOOP_BLOCK, FluidNeighbourhood, GridGeometry
 from .parameters import derive
-from .particle_motion import xsph_correction
+from .particle_motion import velocity_gradient_pair, xsph_correction
 from .particles import FluidParticles
 from .scheme import build_scheme
 from .smoothing_kernels import wendland_c2_pair
@@ -224,6 +224,7 @@ class Solver:
             diffusion = 0.0
             xsph = ti.Vector([0.0, 0.0])
             grad_c = ti.Vector([0.0, 0.0])
+            grad_v = ti.Matrix([[0.0, 0.0], [0.0, 0.0]])
             phase_i, rest_i = self.fluid.phase[i], self.fluid.rest_density[i]
             c0_i = self.terms.eos.reference_sound_speed(rest_i)
             p_i = 0.0
@@ -242,6 +243,10 @@ class Solver:
                 rate += density_rate(self.fluid.mass[j], v_i - v_j, grad_w)
                 if ti.static(self.terms.shifting.active):
                     grad_c += self.fluid.mass[j] / self.fluid.density[j] * grad_w
+                if ti.static(self.terms.shifting.corrects_velocity):
+                    grad_v += velocity_gradient_pair(
+                        self.fluid.mass[j] / self.fluid.density[j], v_i, v_j, grad_w
+                    )
                 xsph += xsph_correction(
                     self.fluid.mass[j], rho_i, self.fluid.density[j], v_i, v_j, w
                 )
@@ -274,6 +279,8 @@ class Solver:
                 self.fluid.diffusion_rate[i] = diffusion
             if ti.static(self.terms.shifting.active):
                 self.fluid.concentration_gradient[i] = grad_c
+            if ti.static(self.terms.shifting.corrects_velocity):
+                self.fluid.velocity_gradient[i] = grad_v
             self.fluid.xsph_sum[i] = xsph
 
     # ------------------------------------------------------------- time loop

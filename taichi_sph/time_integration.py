@@ -22,6 +22,7 @@ import numpy as np
 import taichi as ti
 
 from .energy_budget import FORCE_TERMS, PARTICLE_TERMS
+from .particle_motion import shifted_velocity
 
 HYDROSTATIC_TERM = PARTICLE_TERMS.index("hydrostatic")
 XSPH_TERM = PARTICLE_TERMS.index("xsph")
@@ -226,6 +227,19 @@ class MidpointIntegrator:
         self.fluid.term_work[i] = work
 
     @ti.func
+    def _book_velocity_change(self, i, term: ti.template(), v_old, v_new):
+        # Energy budget: the kinetic energy m (|v'|^2 - |v|^2) / 2 a velocity change
+        # not made by a force gives particle i, booked to ``term``.
+        v_old64, v_new64 = ti.cast(v_old, ti.f64), ti.cast(v_new, ti.f64)
+        work = self.fluid.term_work[i]
+        work[term] += (
+            0.5
+            * ti.cast(self.fluid.mass[i], ti.f64)
+            * (v_new64.dot(v_new64) - v_old64.dot(v_old64))
+        )
+        self.fluid.term_work[i] = work
+
+    @ti.func
     def _book_compression(self, i, dt, rho_old, p_old, rho_new, p_new):
         # Energy budget: the compression energy m w drho of a half step's density change
         # drho = dt/2 D, w the trapezoidal mean of p/rho^2, split between the continuity
@@ -260,6 +274,12 @@ class MidpointIntegrator:
                 shift += shifting
                 if ti.static(self.budget):
                     self._book_lift(i, SHIFTING_TERM, ti.cast(shifting.y, ti.f64))
+                if ti.static(self.terms.shifting.corrects_velocity):
+                    v_old = self.fluid.velocity[i]
+                    v_new = shifted_velocity(v_old, self.fluid.velocity_gradient[i], shifting)
+                    self.fluid.velocity[i] = v_new
+                    if ti.static(self.budget):
+                        self._book_velocity_change(i, SHIFTING_TERM, v_old, v_new)
             self.neighbourhood.displace(i, shift)
             rho_half = self.fluid.density[i]
             rho_new = rho_half + 0.5 * dt * self.fluid.density_rate[i]

@@ -1,8 +1,8 @@
 """The energy budget closes: the terms of ``term_work`` sum to the change of the fluid's
 kinetic, potential and compression energy, for both presets and with density
-diffusion (every force term, the hydrostatic split, particle shifting, the Shepard
-filter, the continuity equation and the diffusion's density changes), so no term of
-the scheme goes unbooked."""
+diffusion and the shifting's velocity correction (every force term, the hydrostatic
+split, particle shifting, the Shepard filter, the continuity equation and the
+diffusion's density changes), so no term of the scheme goes unbooked."""
 
 import dataclasses
 
@@ -55,12 +55,15 @@ def split_residuals(ds) -> tuple[np.ndarray, np.ndarray]:
     return by_group[0], by_group[1]
 
 
-@pytest.mark.parametrize("preset", ["paper", "improved", "improved+diffusion"])
+@pytest.mark.parametrize(
+    "preset", ["paper", "improved", "improved+diffusion", "improved+velocity correction"]
+)
 def test_the_terms_sum_to_the_change_of_kinetic_potential_and_compression_energy(preset):
     config = {
         "paper": TINY,
         "improved": improved(TINY),
         "improved+diffusion": improved(TINY, density_diffusion=0.1),
+        "improved+velocity correction": improved(TINY, shifting_velocity_correction=True),
     }[preset]
     ds, work, residual = budget(config)
     assert list(ds.term.values) == list(TERMS)

@@ -211,6 +211,46 @@ def test_particle_shifting_evens_out_a_disordered_block():
     assert volume_spread(2.0) < 0.8 * volume_spread(0.0)
 
 
+def test_shifting_velocity_correction_gives_a_shifted_particle_the_local_velocity():
+    # A block jittered by 0.2 dp in the linear shear flow u = S z: a particle shifted by
+    # dr then sits where the flow moves at S (z + dz), and the correction should change
+    # its velocity by (S dz, 0). The shift of one step is the difference of the
+    # positions with and without shifting; the correction the difference of the
+    # velocities with and without it. Interior particles: the least-squares gain of the
+    # correction on (S dz, 0) within 3 % of 1 (measured 0.989), and each particle's
+    # error below a quarter of S |dr| (measured at most 0.12: the SPH velocity gradient
+    # of a disordered set errs by about the disorder, 5 % rms here).
+    config = improved(static_config(), background_pressure=0.0).replace(case={"gravity": 1e-3})
+    block, shear = free_block(config, 0.2), 2.0
+    block = dataclasses.replace(block, density=block.rest_density.copy())  # no pressure noise
+    velocity = np.stack([shear * block.position[:, 1], np.zeros(len(block.mass))], axis=1)
+
+    def one_step(shifting: float, correct: bool) -> dict:
+        scheme = dataclasses.replace(
+            config.scheme, particle_shifting=shifting, shifting_velocity_correction=correct
+        )
+        solver = Solver(dataclasses.replace(config, scheme=scheme), block)
+        in_slots = velocity[solver.fluid.particle_id.to_numpy()].astype(np.float64)
+        solver.fluid.velocity.from_numpy(in_slots)
+        solver.fluid.advection_velocity.from_numpy(in_slots)
+        solver.compute_density_rate()
+        solver.step(2e-3)
+        return solver.fluid.to_numpy(("position", "velocity"))
+
+    corrected, shifted, unshifted = one_step(2.0, True), one_step(2.0, False), one_step(0.0, False)
+    shift = shifted["position"] - unshifted["position"]
+    dv = corrected["velocity"] - shifted["velocity"]
+    expected = np.stack([shear * shift[:, 1], np.zeros(len(shift))], axis=1)
+    x, z = block.position[:, 0], block.position[:, 1]
+    inner = (np.abs(x - 0.3) < 0.2) & (np.abs(z - 0.1) < 0.05)
+    gain = np.sum(dv[inner] * expected[inner]) / np.sum(expected[inner] ** 2)
+    error = np.linalg.norm(dv - expected, axis=1) / (shear * np.linalg.norm(shift, axis=1))
+    error = error[inner]
+    assert inner.sum() > 50 and np.abs(shift[inner]).max() > 0.01 * config.case.particle_spacing
+    assert gain == pytest.approx(1.0, abs=0.03)
+    assert error.max() < 0.25
+
+
 @pytest.fixture(scope="module")
 def near_unity_static():
     """s = 0.976 two-layer tank, 0.6 m x 0.2 m at 60 x 20, to t = 3 s, both presets."""
