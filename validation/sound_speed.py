@@ -11,8 +11,10 @@ densities, :func:`~taichi_sph.diagnostics.reduced_gravity_of_columns`) is than
 ``g (1 - s)`` (%: with one Tait ``B`` for both phases the dense column is compressed
 more; with ``equal_sound_speeds`` both alike); the dense and light
 Froude numbers; h/H; kinetic over released buoyancy energy at t* = 2.55 and 5.7; the
-viscosity, wall and shifting shares of the energy budget at t* = 5.7 (over the
-release); the steps and the wall time. Run files go to ``--out``.
+viscosity, shifting and Shepard shares of the energy budget at t* = 5.7 and its net
+pressure share (pressure + walls + hydrostatic + compression: what the pressure
+discretisation dissipates), over the release; the steps and the wall time. Run files
+go to ``--out``.
 
     python validation/sound_speed.py --static 6 --factors 10 7 5 4 3 --s 0.976 0.91
 
@@ -36,8 +38,10 @@ from taichi_sph.particle_kinds import ParticleKind
 from taichi_sph.result_dataset import write_dataset
 from taichi_sph.simulation import run
 
-SHARES = ("viscosity", "walls", "shifting")
+SHARES = ("viscosity", "shifting", "shepard")
 """Energy-budget terms shown, at t* = 5.7, over the released buoyancy energy."""
+NET_PRESSURE = ("pressure", "walls", "hydrostatic", "compression")
+"""The terms whose reversible exchange cancels in their sum ("net pressure")."""
 
 
 def compression_error(config: SimulationConfig) -> float:
@@ -85,9 +89,10 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     print(
         "| s | factor | c0 (m/s) | g' error (%) | Fr_H dense / light | h/H "
-        "| KE / released, t* = 2.55, 5.7 | " + " | ".join(SHARES) + " | steps | wall (s) |"
+        "| KE / released, t* = 2.55, 5.7 | " + " | ".join(SHARES) + " | net pressure "
+        "| steps | wall (s) |"
     )
-    print("|---" * (9 + len(SHARES)) + "|")
+    print("|---" * (10 + len(SHARES)) + "|")
     for s in args.s:
         for factor in args.factors:
             case = CaseConfig(nx=args.nx, density_light=1000.0 * s, density_heavy=1000.0)
@@ -101,14 +106,15 @@ def main() -> None:
             write_dataset(result.dataset, args.out / f"s{s}-c{factor:g}.nc")
             ds = result.dataset
             if not result.completed:
-                print(f"{lead} {result.status} |" + " |" * (4 + len(SHARES)), flush=True)
+                print(f"{lead} {result.status} |" + " |" * (5 + len(SHARES)), flush=True)
                 continue
             fr = ds.froude_number
             depth = ds.current_depth.sel(current="dense").where(ds.t_star >= 3.0).mean()
             late = ds.sel(t_star=5.7)
             released = float(ds.buoyancy_energy[0] - late.buoyancy_energy)
             shares = " | ".join(
-                f"{float(late.term_work.sel(term=term)) / released:+.3f}" for term in SHARES
+                f"{float(late.term_work.sel(term=list(terms)).sum()) / released:+.3f}"
+                for terms in [(term,) for term in SHARES] + [NET_PRESSURE]
             )
             print(
                 f"{lead} {float(fr.sel(current='dense')):.3f} / "
