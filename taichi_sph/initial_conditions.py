@@ -55,6 +55,36 @@ def hydrostatic_pressure(
     return gravity * (rho_light * light_above + rho_dense * dense_above)
 
 
+def tait_hydrostatic_pressure(
+    z: np.ndarray,
+    dense_depth: np.ndarray,
+    top: float,
+    rest_light: float,
+    rest_dense: float,
+    gravity: float,
+    b_light: float,
+    b_dense: float,
+    gamma: float,
+) -> np.ndarray:
+    """Weight of the two-layer column above height ``z`` with each layer's Tait density
+    ``rho0 (1 + p/B)^(1/gamma)`` (its phase's ``B``, Pa), zero at ``top``, Pa: the exact
+    solution of ``dp/dz = -rho(p) g``, ``(1 + p/B)^((gamma-1)/gamma)`` growing linearly
+    with depth at the rate ``(gamma-1)/gamma rho0 g / B`` in each layer."""
+    k = (gamma - 1.0) / gamma
+
+    def below(p_start: np.ndarray, depth: np.ndarray, rest: float, b: float) -> np.ndarray:
+        y = (1.0 + p_start / b) ** k + k * rest * gravity * depth / b
+        return b * (y ** (1.0 / k) - 1.0)
+
+    interface = np.minimum(dense_depth, top)
+    p_light = below(
+        np.zeros_like(z), np.clip(top - np.maximum(z, interface), 0.0, None), rest_light, b_light
+    )
+    p_interface = below(np.zeros_like(z), top - interface, rest_light, b_light)
+    p_dense = below(p_interface, np.clip(interface - z, 0.0, None), rest_dense, b_dense)
+    return np.where(z >= interface, p_light, p_dense)
+
+
 def build_initial_state(
     config: SimulationConfig, parameters: Parameters | None = None
 ) -> InitialState:
@@ -72,16 +102,29 @@ def build_initial_state(
     phase = np.where(dense, ParticleKind.DENSE, ParticleKind.LIGHT).astype(np.int32)
     rest = np.where(phase == ParticleKind.DENSE, case.density_heavy, case.density_light)
 
-    if scheme.hydrostatic_initial_density:
+    if scheme.hydrostatic_initial_density and scheme.balanced_start:
+        p = tait_hydrostatic_pressure(
+            z,
+            dense_depth,
+            nz * dp,
+            case.density_light,
+            case.density_heavy,
+            case.gravity,
+            parameters.reference_pressure_of(case.density_light),
+            parameters.reference_pressure_of(case.density_heavy),
+            scheme.eos_exponent,
+        )
+    else:
         p = hydrostatic_pressure(
             z, dense_depth, nz * dp, case.density_light, case.density_heavy, case.gravity
         )
+    if scheme.hydrostatic_initial_density:
         density = density_from_pressure_np(
             p, rest, parameters.reference_pressure_of(rest), scheme.eos_exponent
         )
     else:
         density = rest.astype(float)
-    mass = rest * dp * dp
+    mass = (density if scheme.balanced_start else rest) * dp * dp
 
     layout = WALL_MODELS[scheme.wall_model].layout(config, parameters)
     walls = layout.tank_walls

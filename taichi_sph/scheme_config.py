@@ -136,6 +136,16 @@ class SchemeConfig:
         decays to zero by the end of settling (cosine ramp) *(choice)*.
     hydrostatic_initial_density:
         Start from the hydrostatic density (the paper's), else rest density.
+    balanced_start:
+        Start in exact hydrostatic balance: the column weighed with its Tait
+        densities, and every particle carrying the volume of its lattice cell,
+        ``m = rho dp^2`` for the fluid (at its start density) and ``m_w = rho_w
+        dp^2`` for dummy walls (off: the paper's weight with rest densities and
+        ``m = rho0 dp^2``, whose SPH volumes ``m/rho`` are smaller than the cells the
+        compressed particles sit in, so the pressure sums hold up less than the
+        weight: on the lattice a downward push of ``g H/c0^2``-size, 0.002 g at
+        ``c0 = 10 v_max`` and 0.02 g at 3 with the split, against g' = 0.024 g at
+        s = 0.976, which the column sheds by settling) *(choice)*.
     max_density_deviation:
         A run fails when any ``|rho/rho0 - 1|`` exceeds this (blow-up guard).
     """
@@ -171,6 +181,7 @@ class SchemeConfig:
     settle_steps: int = 10000
     settle_damping: float = 0.05
     hydrostatic_initial_density: bool = True
+    balanced_start: bool = False
     max_density_deviation: float = 0.1
 
     def __post_init__(self) -> None:

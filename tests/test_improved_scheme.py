@@ -11,7 +11,11 @@ import pytest
 from taichi_sph import diagnostics as diag
 from taichi_sph.config import ConfigError, SimulationConfig, scheme_preset
 from taichi_sph.equation_of_state import density_from_pressure_np
-from taichi_sph.initial_conditions import build_initial_state, hydrostatic_pressure
+from taichi_sph.initial_conditions import (
+    build_initial_state,
+    hydrostatic_pressure,
+    tait_hydrostatic_pressure,
+)
 from taichi_sph.parameters import derive
 from taichi_sph.particle_kinds import ParticleKind
 from taichi_sph.simulation import run
@@ -135,19 +139,88 @@ def test_hydrostatic_split_shrinks_the_spurious_force_of_a_disordered_set():
 
 def exactly_hydrostatic(config: SimulationConfig):
     """The initial two-layer state with ``dp/dz = -rho g`` for the actual (Tait)
-    density; the package's start uses the rest density in the column weight,
-    0.5 % off at the bed."""
-    state = build_initial_state(config)
-    case, b = config.case, derive(config).reference_pressure
-    z_fine = np.linspace(case.tank_depth, 0.0, 20001)
-    rest = np.where(z_fine < 0.5 * case.tank_depth, case.density_heavy, case.density_light)
-    p = np.zeros_like(z_fine)
-    for k in range(1, len(z_fine)):
-        rho = density_from_pressure_np(p[k - 1], rest[k - 1], b, 7.0)
-        p[k] = p[k - 1] + rho * case.gravity * (z_fine[k - 1] - z_fine[k])
-    p_particle = np.interp(state.position[:, 1], z_fine[::-1], p[::-1])
-    density = density_from_pressure_np(p_particle, state.rest_density, b, 7.0)
-    return dataclasses.replace(state, density=density)
+    density (``balanced_start``); the paper's start uses the rest density in the
+    column weight, 0.5 % off at the bed."""
+    return build_initial_state(config.replace(scheme={"balanced_start": True}))
+
+
+def test_balanced_start_weighs_the_column_exactly():
+    # Against a fine explicit integration of dp/dz = -rho(p) g down the two-layer
+    # column (20,000 steps: its own error is below 1e-5 of p), for one B and for one
+    # c0 per phase, at c0 = 3 sqrt(2 g H) where the compression is 10 % at the bed.
+    for equal in (False, True):
+        config = improved(static_config(), sound_speed_factor=3.0, equal_sound_speeds=equal)
+        case, parameters = config.case, derive(config)
+        z_fine = np.linspace(case.tank_depth, 0.0, 20001)
+        rest = np.where(z_fine < 0.5 * case.tank_depth, case.density_heavy, case.density_light)
+        b = np.broadcast_to(parameters.reference_pressure_of(rest), rest.shape)
+        p = np.zeros_like(z_fine)
+        for k in range(1, len(z_fine)):
+            rho = density_from_pressure_np(p[k - 1], rest[k - 1], b[k - 1], 7.0)
+            p[k] = p[k - 1] + rho * case.gravity * (z_fine[k - 1] - z_fine[k])
+        state = exactly_hydrostatic(config)
+        z = state.position[:, 1]
+        expected = np.interp(z, z_fine[::-1], p[::-1])
+        b_particle = parameters.reference_pressure_of(state.rest_density)
+        p_start = b_particle * ((state.density / state.rest_density) ** 7.0 - 1.0)
+        np.testing.assert_allclose(p_start, expected, rtol=1e-4, atol=1e-3)
+
+
+def test_balanced_start_removes_the_starts_downward_push():
+    # A jittered two-layer block (s = 0.976) with the hydrostatic densities of its
+    # positions: its mean vertical spurious acceleration is the disorder's plus, with
+    # the paper's start (weight from rest densities, m = rho0 dp^2), the weight that
+    # the too small SPH volumes m/rho of the compressed particles do not hold up, which
+    # grows like g H / c0^2: measured -0.0115 g at c0 = 10 sqrt(2 g H) and -0.050 g at 3,
+    # against g' = 0.024 g. With the balanced start the mean is the disorder's alone,
+    # the same at both c0: measured -0.0070 and -0.0072 g (bound 0.001 g apart).
+    def mean_vertical(factor: float, balanced: bool) -> float:
+        config = improved(
+            static_config(), sound_speed_factor=factor, balanced_start=balanced
+        ).replace(case={"density_light": 976.0})
+        case, parameters = config.case, derive(config)
+        block = free_block(config, jitter=0.2)
+        z = block.position[:, 1]
+        weight = tait_hydrostatic_pressure if balanced else hydrostatic_pressure
+        arguments = [z, np.full_like(z, 0.5 * case.tank_depth), case.tank_depth]
+        arguments += [case.density_light, case.density_heavy, case.gravity]
+        if balanced:
+            arguments += [parameters.reference_pressure_of(case.density_light)]
+            arguments += [parameters.reference_pressure_of(case.density_heavy), 7.0]
+        b = parameters.reference_pressure_of(block.rest_density)
+        density = density_from_pressure_np(weight(*arguments), block.rest_density, b, 7.0)
+        solver = Solver(config, dataclasses.replace(block, density=density))
+        solver.compute_forces()
+        state = solver.fluid.to_numpy(("acceleration",))
+        interior = (np.abs(block.position[:, 0] - 0.3) < 0.2) & (np.abs(z - 0.1) < 0.06)
+        return float(np.mean(state["acceleration"][interior, 1])) / case.gravity
+
+    paper = mean_vertical(10.0, False), mean_vertical(3.0, False)
+    balanced = mean_vertical(10.0, True), mean_vertical(3.0, True)
+    assert paper[1] < paper[0] - 0.03
+    assert abs(balanced[1] - balanced[0]) < 0.001
+
+
+def test_balanced_start_holds_the_tank_with_its_walls_at_rest():
+    # The static two-layer tank (s = 0.976) between dummy walls at c0 = 3 sqrt(2 g H),
+    # where the fluid is compressed 5 % at the bed: at t = 0 the paper's start pushes
+    # it down by 0.041 g on average (0.046 g in the rows by the bed), the balanced one
+    # by 0.0001 g (rows by the bed and by the lid: 0.0006 g; bound 0.002 g, a twelfth
+    # of g'). The wall particles' volumes count: with m_w = rho0 dp^2 the rows by the
+    # walls are pushed as before.
+    def mean_push(balanced: bool) -> tuple[float, float]:
+        config = improved(static_config(), sound_speed_factor=3.0, balanced_start=balanced)
+        solver = Solver(config.replace(case={"density_light": 976.0}))
+        solver.remove_gate()
+        solver.compute_forces()
+        state = solver.fluid.to_numpy(("acceleration", "position"))
+        a_z, z = state["acceleration"][:, 1] / config.case.gravity, state["position"][:, 1]
+        by_walls = (z < 0.02) | (z > config.case.tank_depth - 0.02)
+        return float(np.mean(a_z)), float(np.abs(a_z[by_walls]).max())
+
+    assert mean_push(False)[0] < -0.03
+    mean, by_walls = mean_push(True)
+    assert abs(mean) < 0.002 and by_walls < 0.002
 
 
 def test_dummy_wall_pressure_is_hydrostatic_beside_the_interface():

@@ -8,8 +8,9 @@ needs. Wall particle ``w`` takes the pressure the fluid around it implies,
     p_w = sum_f (p_f + rho_f g (z_f - z_w)) W_wf / sum_f W_wf,
 
 and enters the continuity and pressure sums of fluid particle ``i`` as a particle of
-``i``'s phase at rest (``v_w = 0``) with mass ``m_w = rho0_i dp^2`` and density
-``rho_w = rho0_i (1 + p_w/B)^(1/gamma)``, so a particle beside a wall sees a whole
+``i``'s phase at rest (``v_w = 0``) with mass ``m_w = rho0_i dp^2`` (with
+``balanced_start``: ``rho_w dp^2``, and ``rho_i dp^2`` in the continuity sum) and
+density ``rho_w = rho0_i (1 + p_w/B)^(1/gamma)``, so a particle beside a wall sees a whole
 kernel and feels the full pressure gradient along the wall (free slip: no viscosity
 or XSPH with walls unless ``boundary_viscosity``).
 """
@@ -88,6 +89,10 @@ class DummyWalls(WallParticles):
         self.particle_spacing = context.parameters.particle_spacing
         self.smoothing_length = context.parameters.smoothing_length
         self.gravity = context.config.case.gravity
+        self.cell_volumes = context.config.scheme.balanced_start
+        """Wall particles carry the volume ``dp^2`` of their lattice cell: ``m_w = rho_w
+        dp^2`` in the momentum sum, ``rho_i dp^2`` in the continuity sum (else
+        ``m_w = rho0_i dp^2``)."""
 
     def pressures(self) -> np.ndarray:
         """The extrapolated pressure of each wall particle, in :meth:`positions` order, Pa."""
@@ -152,6 +157,8 @@ class DummyWalls(WallParticles):
                 grad_w = wendland_c2_derivative(r, h) / r * r_iw
                 p_w = self.pressure[w]
                 rho_w = self.terms.eos.density(p_w, rest_i)
+                if ti.static(self.cell_volumes):
+                    mass_w = rho_w * self.particle_spacing * self.particle_spacing
                 # a wall pushes but never pulls (choice): under a lid the pressure
                 # fluctuates about zero and a negative pair term would draw i in
                 term = ti.max(
@@ -176,6 +183,8 @@ class DummyWalls(WallParticles):
         x_i, v_i = self.fluid.position[i], self.fluid.velocity[i]
         h_i = self.fluid.smoothing_length[i]
         mass_w = self.fluid.rest_density[i] * self.particle_spacing * self.particle_spacing
+        if ti.static(self.cell_volumes):
+            mass_w = self.fluid.density[i] * self.particle_spacing * self.particle_spacing
         wall_rate = 0.0
         grad_c = ti.Vector([0.0, 0.0])
         h = self.terms.pair_smoothing_length.of(h_i, self.smoothing_length)
