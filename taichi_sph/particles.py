@@ -150,7 +150,8 @@ class FluidParticles:
         )
 
     def load(self, **arrays: np.ndarray) -> None:
-        """Copy numpy arrays (in initial order) into the fields."""
+        """Copy numpy arrays into the fields slot by slot: in initial order only until
+        the first sort (:meth:`to_numpy` reads back in initial order at any time)."""
         for name, values in arrays.items():
             target = getattr(self, name)
             dtype = np.int32 if target.dtype == ti.i32 else self._dtype
