@@ -109,8 +109,8 @@ class TaitEquationOfState:
         self,
         reference_pressure: float,
         gamma: float,
-        rest_density_heavy: float = 1.0,
-        equal_sound_speeds: bool = False,
+        rest_density_heavy: float,
+        equal_sound_speeds: bool,
     ) -> None:
         self.reference_pressure = reference_pressure
         self.gamma = gamma
