@@ -52,6 +52,8 @@ class Parameters:
     """``w0`` of the 1D Wendland quintic of the repulsive walls."""
     background_pressure: float
     """``p_b`` added in the momentum equation, Pa."""
+    wall_pressure_floor: float
+    """The least pressure a dummy wall pushes with, as the momentum sums see it, Pa."""
     split_density: float
     """Density whose hydrostatic pressure the split removes, ``rho1``, kg m-3."""
     split_top: float
@@ -106,6 +108,9 @@ def derive(config: SimulationConfig) -> Parameters:
         boundary_w0=boundary_w0(scheme.boundary_kernel_normalisation),
         background_pressure=(
             scheme.background_pressure * case.density_heavy * case.gravity * case.tank_depth
+        ),
+        wall_pressure_floor=(
+            scheme.wall_pressure_floor * case.density_heavy * case.gravity * case.tank_depth
         ),
         split_density=case.density_light,
         split_top=case.tank_depth,

@@ -97,6 +97,14 @@ class SchemeConfig:
         unchanged but keeps the pressure positive under a lid, where the Tait
         pressure fluctuates about zero: a negative dummy-wall pressure would pull
         particles into the wall. Reported pressures exclude it.
+    wall_pressure_floor:
+        With dummy walls, the least pressure a wall pushes with, in units of
+        ``rho_heavy g H``: a wall's pair term on a fluid particle is at least that of
+        two particles at this pressure as the momentum sums see it (0: a wall pushes
+        but never pulls). Where the pressure the sums see under the lid falls to zero
+        (a tank whose mean density drifts down, as with density diffusion and
+        particle shifting together), a wall at 0 stops pushing and lets particles
+        through the lid; a floor keeps it pushing *(choice)*.
     hydrostatic_split:
         The momentum equation takes ``p - rho1 g (H - z)``, the pressure less the
         light fluid's hydrostatic pressure, and gravity becomes
@@ -170,6 +178,7 @@ class SchemeConfig:
     wall_gap: float = 1.75
     density_diffusion: float = 0.0
     background_pressure: float = 0.0
+    wall_pressure_floor: float = 0.0
     hydrostatic_split: bool = False
     pressure_gradient: str = "monaghan"
     particle_shifting: float = 0.0
@@ -230,6 +239,7 @@ _SCHEME_RANGES: dict[str, tuple[Any, str]] = {
     "boundary_stiffness_factor": (lambda v: v > 0, "be positive"),
     "density_diffusion": (lambda v: 0 <= v <= 1, "lie in [0, 1]"),
     "background_pressure": (lambda v: v >= 0, "be >= 0 (rho g H)"),
+    "wall_pressure_floor": (lambda v: v >= 0, "be >= 0 (rho g H)"),
     "particle_shifting": (lambda v: v >= 0, "be >= 0"),
     "wall_gap": (lambda v: 0 < v <= 3, "lie in (0, 3] dp"),
     "xsph_eps": (lambda v: 0 <= v <= 1, "lie in [0, 1]"),
@@ -245,25 +255,40 @@ _OPTIONAL = ("alpha", "force_time_step_factor")
 """The fields that may be ``None`` (derived or off)."""
 
 
+_IMPROVED_0_6: dict[str, Any] = {
+    "wall_model": "dummy",
+    "background_pressure": 0.2,
+    "hydrostatic_split": True,
+    "pressure_gradient": "multiphase",
+    "particle_shifting": 2.0,
+    "settle_steps": 0,
+}
+
 SCHEME_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "improved": {
-        "wall_model": "dummy",
-        "background_pressure": 0.2,
-        "hydrostatic_split": True,
-        "pressure_gradient": "multiphase",
-        "particle_shifting": 2.0,
-        "settle_steps": 0,
+        **_IMPROVED_0_6,
+        "sound_speed_factor": 5.0,
+        "density_diffusion": 0.1,
+        "wall_pressure_floor": 0.05,
     },
+    "improved-0.6": _IMPROVED_0_6,
 }
 """Named schemes: the fields in which each differs from :class:`SchemeConfig`'s
-defaults (the paper's). ``improved`` is chosen by measurement (``docs/validation.md``):
-dummy walls remove the wall layers' half kernel, the multiphase pressure form
-removes the spurious interface force, the hydrostatic split keeps the pair
-sums' pressure (and so their disorder error) of the buoyancy scale at every
-depth, a small background pressure keeps the pressure under the lid positive,
-particle shifting keeps the sheared layers evenly spread, and a hydrostatic
-lattice against dummy walls needs no settling."""
+defaults (the paper's), chosen by measurement (``docs/validation.md``).
+
+``improved-0.6`` (the ``improved`` preset of versions 0.3 to 0.6): dummy walls remove
+the wall layers' half kernel, the multiphase pressure form removes the spurious
+interface force, the hydrostatic split keeps the pair sums' pressure (and so their
+disorder error) of the buoyancy scale at every depth, a small background pressure
+keeps the pressure under the lid positive, particle shifting keeps the sheared layers
+evenly spread, and a hydrostatic lattice against dummy walls needs no settling.
+
+``improved`` (from 0.7) adds, measured one at a time (docs/validation.md 4.9, 4.10):
+half the sound speed (``c0 = 5 sqrt(2 g H)``: less pressure noise, 0.9 % error in the
+reduced gravity, half the steps), density diffusion 0.1 (with the Shepard filter
+kept) and a pressure floor under which the dummy walls never stop pushing, which
+keeps diffusion from opening the lid."""
 
 
 def scheme_preset(name: str, **overrides: Any) -> SchemeConfig:

@@ -24,11 +24,13 @@ LOCK = {"nx": 40}
 """40 x 4 particles, s = 0.91: 160 fluid particles."""
 VARIANTS: dict[str, tuple[dict, str, dict]] = {
     # name: (case fields, preset, scheme fields); every variant settles 45 steps
-    # (a Shepard step at 40) unless its preset starts without settling, then runs 0.1 s
+    # (a Shepard step at 40) unless its preset starts without settling, then runs 0.1 s;
+    # "improved-0.6" is the improved preset the hashes were recorded with (d8337c6)
     "paper": (LOCK, "paper", {"settle_steps": 45}),
-    "improved": (LOCK, "improved", {}),
-    "improved-settled": (LOCK, "improved", {"settle_steps": 45}),
-    "improved-diffusion": (LOCK, "improved", {"density_diffusion": 0.1}),
+    "improved": (LOCK, "improved-0.6", {}),
+    "improved-settled": (LOCK, "improved-0.6", {"settle_steps": 45}),
+    "improved-diffusion": (LOCK, "improved-0.6", {"density_diffusion": 0.1}),
+    "improved-0.7": (LOCK, "improved", {}),
     "paper-pair-options": (
         LOCK,
         "paper",
@@ -54,7 +56,7 @@ VARIANTS: dict[str, tuple[dict, str, dict]] = {
     ),
     "improved-free-surface": (
         {**LOCK, "lid": False},
-        "improved",
+        "improved-0.6",
         {
             "boundary_viscosity": True,
             "particle_shifting": 0.0,
@@ -70,7 +72,7 @@ VARIANTS: dict[str, tuple[dict, str, dict]] = {
     ),
     "improved-static": (
         {"name": "static", "nx": 40, "tank_length": 0.4, "density_light": 976.0},
-        "improved",
+        "improved-0.6",
         {},
     ),
 }
@@ -124,5 +126,7 @@ if __name__ == "__main__":
         f"{name}/{precision}": golden_hash(variant_config(name, precision, RUNTIMES[precision]))
         for name, precision in CASES
     }
-    GOLDEN.write_text(json.dumps({"recorded_on": commit, "hashes": hashes}, indent=1) + "\n")
+    notes = {k: v for k, v in json.loads(GOLDEN.read_text()).items() if k != "hashes"}
+    record = {**notes, "recorded_on": commit, "hashes": hashes}
+    GOLDEN.write_text(json.dumps(record, indent=1) + "\n")
     print(f"wrote {GOLDEN}")

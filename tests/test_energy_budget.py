@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from taichi_sph import run
-from taichi_sph.config import RuntimeConfig
+from taichi_sph.config import RuntimeConfig, scheme_preset
 from taichi_sph.energy_budget import (
     COMPRESSION_TERMS,
     MECHANICAL_TERMS,
@@ -56,14 +56,19 @@ def split_residuals(ds) -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.mark.parametrize(
-    "preset", ["paper", "improved", "improved+diffusion", "improved+velocity correction"]
+    "preset", ["paper", "improved", "improved-0.6", "improved-0.6+velocity correction"]
 )
 def test_the_terms_sum_to_the_change_of_kinetic_potential_and_compression_energy(preset):
+    old = scheme_preset("improved-0.6")
     config = {
         "paper": TINY,
-        "improved": improved(TINY),
-        "improved+diffusion": improved(TINY, density_diffusion=0.1),
-        "improved+velocity correction": improved(TINY, shifting_velocity_correction=True),
+        # density diffusion on; at half the sound speed it takes to t* = 0.4 (about 60
+        # steps) to pass a Shepard step
+        "improved": improved(TINY).replace(output={"t_star_end": 0.4}),
+        "improved-0.6": dataclasses.replace(TINY, scheme=old),
+        "improved-0.6+velocity correction": dataclasses.replace(
+            TINY, scheme=dataclasses.replace(old, shifting_velocity_correction=True)
+        ),
     }[preset]
     ds, work, residual = budget(config)
     assert list(ds.term.values) == list(TERMS)
@@ -81,7 +86,7 @@ def test_the_terms_sum_to_the_change_of_kinetic_potential_and_compression_energy
     assert by_term["pressure"] != 0.0 and by_term["walls"] != 0.0
     assert by_term["viscosity"] < 0.0, "artificial viscosity only dissipates"
     assert by_term["compression"] != 0.0 and by_term["shepard"] != 0.0
-    assert (by_term["density_diffusion"] != 0.0) == (preset == "improved+diffusion")
+    assert (by_term["density_diffusion"] != 0.0) == (config.scheme.density_diffusion > 0.0)
     if preset == "paper":  # plain gravity, no shifting: nothing to book
         assert by_term["hydrostatic"] == 0.0 and by_term["shifting"] == 0.0
     else:

@@ -225,12 +225,13 @@ def test_balanced_start_holds_the_tank_with_its_walls_at_rest():
 
 def test_dummy_wall_pressure_is_hydrostatic_beside_the_interface():
     # The exactly hydrostatic two-layer tank, s = 0.91: every side-wall particle
-    # within reach of the fluid gets the hydrostatic pressure at its height within
-    # 8 Pa (Adami et al.'s extrapolation with each neighbour's own density;
-    # measured 4.2 Pa, and 1.6 Pa within 2h of the interface), against a buoyancy
-    # scale (rho2 - rho1) g H of 177 Pa.
+    # within reach of the fluid gets the (Tait) hydrostatic pressure at its height
+    # within 3 Pa (Adami et al.'s extrapolation with each neighbour's own density;
+    # measured 1.2 Pa at the preset's c0; 0.6's bound was 8 Pa against the
+    # incompressible hydrostatic pressure, measured 4.2 Pa at twice that c0), against
+    # a buoyancy scale (rho2 - rho1) g H of 177 Pa.
     config = improved(static_config())
-    case = config.case
+    case, parameters = config.case, derive(config)
     solver = Solver(config, exactly_hydrostatic(config))
     (walls,) = [wall for wall in solver.walls if isinstance(wall, DummyWalls)]
     walls.prepare()
@@ -238,27 +239,33 @@ def test_dummy_wall_pressure_is_hydrostatic_beside_the_interface():
     z = position[:, 1]
     side = (position[:, 0] < 0.0) | (position[:, 0] > case.tank_length)
     side &= (z > 0.0) & (z < case.tank_depth) & (pressure != 0.0)  # zero: beyond reach
-    expected = hydrostatic_pressure(
+    expected = tait_hydrostatic_pressure(
         z[side],
         np.full(side.sum(), 0.5 * case.tank_depth),
         case.tank_depth,
         case.density_light,
         case.density_heavy,
         case.gravity,
+        parameters.reference_pressure_of(case.density_light),
+        parameters.reference_pressure_of(case.density_heavy),
+        config.scheme.eos_exponent,
     )
     assert side.sum() > 20
-    assert np.abs(pressure[side] - expected).max() < 8.0
+    assert np.abs(pressure[side] - expected).max() < 3.0
 
 
 def test_same_phase_density_diffusion_keeps_the_density_jump():
     # A two-layer tank at rest in exact hydrostatic balance: same-phase delta-SPH
-    # with the hydrostatic correction leaves it unchanged (rate below 1e-3 kg m-3
-    # s-1, i.e. 0.4 Pa s-1 of pressure; measured 5e-6), while the 90 kg m-3 jump it must not
-    # diffuse would give rates of order delta c0 (rho2 - rho1) = 180 kg m-3 s-1.
-    config = improved(static_config(), density_diffusion=0.1)
+    # with the hydrostatic correction leaves it unchanged (pressure rates c0^2 D below
+    # 0.4 Pa s-1; measured 0.22 Pa s-1 at the preset's c0 = 9.9 m/s, 0.002 at 19.8 m/s:
+    # the correction's remainder beyond second order), while the 90 kg m-3 jump it must
+    # not diffuse would give density rates of order delta c0 (rho2 - rho1), 90 kg m-3 s-1,
+    # i.e. 9,000 Pa s-1.
+    config = improved(static_config())
+    assert config.scheme.density_diffusion == 0.1
     solver = Solver(config, exactly_hydrostatic(config))
     rate = solver.fluid.to_numpy(("density_rate",))["density_rate"]
-    assert np.abs(rate).max() < 1e-3
+    assert np.abs(rate).max() * derive(config).sound_speed ** 2 < 0.4
 
 
 def test_particle_shifting_evens_out_a_disordered_block():
@@ -339,7 +346,8 @@ def near_unity_static():
 def test_near_unity_static_tank_stays_flat_with_the_improved_preset(near_unity_static):
     # Issue 7's target for the static tank, over 3 s: RMS interface departure
     # below one spacing and under 1 % of particles across the interface.
-    # Measured: improved at most 0.23 dp and 0 %; paper 1.1-3.6 dp and 5-35 % (below).
+    # Measured: improved at most 0.23 dp and 0 % (0.6's preset: 0.19 dp, 0 %); paper
+    # 1.1-3.6 dp and 5-35 % (below).
     ds = near_unity_static["improved"].dataset
     dp = 0.6 / 60
     assert near_unity_static["improved"].completed
@@ -382,29 +390,31 @@ def test_near_unity_lock_exchange_runs_at_benjamins_speed_both_ways(near_unity_l
     # In a Boussinesq lock exchange the dense and light currents mirror each
     # other, and Benjamin's current runs at Fr_H = 0.5, i.e. 0.5 H per unit t*:
     # 0.3 m by t* = 3 at full speed from the start; the fronts start from rest,
-    # so they trail that. Bounds: both fronts past 65 % of 0.3 m, and within 2
-    # spacings of each other. Measured: 0.23 m for both (0.26 m with p_b = 0.1).
-    # Without the hydrostatic split (the improved preset of 0.2.0) the dense
+    # so they trail that. Bounds: both fronts past 70 % of 0.3 m, and within 3
+    # spacings of each other. Measured with the 0.7 preset: dense 0.23 m, light
+    # 0.25 m (the 0.6 preset: 0.23 m for both; with p_b = 0.1, 0.26 m; its bounds were
+    # 65 % and 2 spacings). Without the hydrostatic split (the improved preset of 0.2.0) the dense
     # front was at 0.14 m and the light one at 0.20 m at t* = 3; the paper
     # preset's were at 0.15 m and 0.15 m.
     config, result = near_unity_lock
     assert result.completed
     front = result.dataset.front_position.isel(t_star=-1)
     dense, light = float(front.sel(current="dense")), float(front.sel(current="light"))
-    assert min(dense, light) > 0.65 * 0.5 * config.case.tank_depth * 3.0
-    assert abs(dense - light) <= 2.0 * config.case.particle_spacing
+    assert min(dense, light) > 0.7 * 0.5 * config.case.tank_depth * 3.0
+    assert abs(dense - light) <= 3.0 * config.case.particle_spacing
 
 
 def test_near_unity_lock_exchange_spends_only_the_energy_it_releases(near_unity_lock):
     # Energy: the currents can only spend the buoyancy energy they release, so
     # their kinetic energy stays below it (Benjamin's energy-conserving current
     # keeps all of it). Bounds: kinetic over released energy at t* = 3 below 1,
-    # and above 0.6, i.e. at most 40 % lost to the scheme's own dissipation.
-    # Measured 0.69 (0.84 at t* = 0.25); in the 0.3.0 study runs the share kept
-    # at t* = 2.55 rises with resolution, 0.72 at 200 x 20 to 0.80 at 600 x 60.
+    # and above 0.65, i.e. at most 35 % lost to the scheme's own dissipation.
+    # Measured 0.71 with the 0.7 preset (0.6's: 0.69, bound 0.6); in the 0.3.0 study
+    # runs the share kept at t* = 2.55 rises with resolution, 0.72 at 200 x 20 to
+    # 0.80 at 600 x 60.
     # The paper preset in this same case: 3.3, kinetic energy the buoyancy
     # never released (noise).
     _, result = near_unity_lock
     ds = result.dataset
     ratio = diag.kinetic_over_released(ds.kinetic_energy.values, ds.buoyancy_energy.values)
-    assert 0.6 < ratio[-1] < 1.0
+    assert 0.65 < ratio[-1] < 1.0

@@ -19,11 +19,12 @@ REFERENCE_IMPROVED_0_2 = Path(__file__).parent / "data" / "regression_small_impr
 """The improved preset of versions 0.1-0.2 (no hydrostatic split, p_b = 0.2 rho g H),
 written by version 0.1.0 (before the neighbour lists), like ``REFERENCE``."""
 REFERENCE_IMPROVED = Path(__file__).parent / "data" / "regression_small_improved_0.3.json"
-"""The improved preset since version 0.3.0 (hydrostatic split, p_b = 0.2 rho g H)."""
+"""The improved preset of versions 0.3-0.6, ``improved-0.6`` (hydrostatic split, p_b = 0.2
+rho g H)."""
 STORED = {
     "paper": ("paper", {}, REFERENCE),
-    "improved-0.2": ("improved", {"hydrostatic_split": False}, REFERENCE_IMPROVED_0_2),
-    "improved": ("improved", {}, REFERENCE_IMPROVED),
+    "improved-0.2": ("improved-0.6", {"hydrostatic_split": False}, REFERENCE_IMPROVED_0_2),
+    "improved": ("improved-0.6", {}, REFERENCE_IMPROVED),
 }
 """Each stored run: its preset, the fields changed from it, and its file."""
 CHECKED = slice(0, None, 7)

@@ -14,11 +14,11 @@ CONFIG = TINY
 """40 x 4, 60 settling steps: a Shepard step at 40, gate removal at 60."""
 
 
-def finish(solver: Solver) -> bytes:
+def finish(solver: Solver, times: tuple[float, ...] = (0.05, 0.1)) -> bytes:
     solver.settle()
     if not solver.gate_removed:
         solver.remove_gate()
-    for t in (0.05, 0.1):
+    for t in times:
         if solver.time < t:
             solver.advance_to(t)
     snap = solver.snapshot()
@@ -51,14 +51,16 @@ def test_restore_after_gate_removal_is_bitwise_identical():
 
 def test_improved_preset_restores_bitwise():
     # Dummy walls, shifting and the background pressure carry no state of their
-    # own between steps: the saved particle state is enough, across a Shepard step.
+    # own between steps: the saved particle state is enough, across a Shepard step
+    # (to 0.2 s: at the preset's half sound speed 0.1 s is 30 steps).
     config = dataclasses.replace(CONFIG, scheme=scheme_preset("improved"))
+    times = (0.05, 0.1, 0.2)
     reference_solver = Solver(config)
-    reference = finish(reference_solver)
+    reference = finish(reference_solver, times)
     first = Solver(config)
     first.remove_gate()
     first.advance_to(0.05)
     assert first.step_count < 40 < reference_solver.step_count
     second = Solver(config)
     second.restore_state(first.save_state())
-    assert finish(second) == reference
+    assert finish(second, times) == reference

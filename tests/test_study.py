@@ -329,6 +329,8 @@ def test_a_run_file_from_before_a_field_existed_is_read_with_that_fields_old_beh
     # default does (split off). So a paper-preset file of 0.2.0 still answers for
     # the paper preset, but an improved-preset one does not answer for 0.3.0's
     # improved preset (split on), as it would if the preset's value filled the gap.
+    # (That preset is "improved-0.6" now; the tiny tank's 20 settling steps against
+    # the gate are too few for 0.7's half sound speed: it fails at step 20.)
     def older_file(scheme: str) -> tuple[Path, SimulationConfig]:
         (tmp_path / scheme).mkdir()
         path = tiny_study(tmp_path / scheme, '"case.nx" = [40]')
@@ -350,7 +352,7 @@ def test_a_run_file_from_before_a_field_existed_is_read_with_that_fields_old_beh
 
     paper_file, paper = older_file("paper")
     assert run_file_problem(paper_file, paper) is None
-    improved_file, improved = older_file("improved")
+    improved_file, improved = older_file("improved-0.6")
     assert run_file_problem(improved_file, improved) == "made with another configuration"
 
 

@@ -30,11 +30,11 @@ WALL_MODELS: dict[str, type[WallParticles]] = {
 
 def unread_scheme_fields(config: SimulationConfig) -> set[str]:
     """The wall knobs of :class:`~taichi_sph.config.SchemeConfig` that a run of
-    ``config`` does not read: other models' layout fields, and the repulsive
+    ``config`` does not read: other models' own fields, and the repulsive
     particles' force fields where there are none (no repulsive lines, no gate)."""
     name = config.scheme.wall_model
     others = [model for other, model in WALL_MODELS.items() if other != name]
-    unread = {field for model in others for field in model.LAYOUT_FIELDS}
+    unread = {field for model in others for field in model.MODEL_FIELDS}
     has_lines = not WALL_MODELS[name].has_own_particles
     if not (has_lines or case_of(config.case).has_gate):
         unread |= set(RepulsiveWalls.FORCE_FIELDS)

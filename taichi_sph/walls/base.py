@@ -81,8 +81,8 @@ class WallParticles:
     has_own_particles: ClassVar[bool] = True
     """False for a model whose particles are repulsive lines (they join the set that
     holds the gate)."""
-    LAYOUT_FIELDS: ClassVar[tuple[str, ...]] = ()
-    """:class:`~taichi_sph.config.SchemeConfig` fields that only this model's layout reads."""
+    MODEL_FIELDS: ClassVar[tuple[str, ...]] = ()
+    """:class:`~taichi_sph.config.SchemeConfig` fields that only this model reads."""
 
     def __init__(self, position: np.ndarray, context: WallContext) -> None:
         self.context = context

@@ -12,7 +12,8 @@ and enters the continuity and pressure sums of fluid particle ``i`` as a particl
 ``balanced_start``: ``rho_w dp^2``, and ``rho_i dp^2`` in the continuity sum) and
 density ``rho_w = rho0_i (1 + p_w/B)^(1/gamma)``, so a particle beside a wall sees a whole
 kernel and feels the full pressure gradient along the wall (free slip: no viscosity
-or XSPH with walls unless ``boundary_viscosity``).
+or XSPH with walls unless ``boundary_viscosity``). A wall pushes but never pulls, and
+at least as hard as a pair at ``wall_pressure_floor``.
 """
 
 from __future__ import annotations
@@ -63,6 +64,7 @@ class DummyWalls(WallParticles):
     """Dummy wall particles and the pressure extrapolated onto them from the fluid."""
 
     joins_continuity = True
+    MODEL_FIELDS = ("wall_pressure_floor",)
 
     @staticmethod
     def layout(config: SimulationConfig, parameters: Parameters) -> WallLayout:
@@ -89,6 +91,8 @@ class DummyWalls(WallParticles):
         self.particle_spacing = context.parameters.particle_spacing
         self.smoothing_length = context.parameters.smoothing_length
         self.gravity = context.config.case.gravity
+        self.pressure_floor = context.parameters.wall_pressure_floor
+        """The least pressure the walls push with, as the momentum sums see it, Pa."""
         self.cell_volumes = context.config.scheme.balanced_start
         """Wall particles carry the volume ``dp^2`` of their lattice cell: ``m_w = rho_w
         dp^2`` in the momentum sum, ``rho_i dp^2`` in the continuity sum (else
@@ -160,7 +164,13 @@ class DummyWalls(WallParticles):
                 if ti.static(self.cell_volumes):
                     mass_w = rho_w * self.particle_spacing * self.particle_spacing
                 # a wall pushes but never pulls (choice): under a lid the pressure
-                # fluctuates about zero and a negative pair term would draw i in
+                # fluctuates about zero and a negative pair term would draw i in;
+                # it pushes at least as a pair at the floor pressure would
+                floor = 0.0
+                if ti.static(self.pressure_floor > 0.0):
+                    floor = self.terms.pressure_form.pair(
+                        self.pressure_floor, 1.0 / rho_i, self.pressure_floor, 1.0 / rho_w
+                    )
                 term = ti.max(
                     self.terms.pressure_form.pair(
                         self.terms.momentum_pressure.seen(p_i, x_i.y),
@@ -168,7 +178,7 @@ class DummyWalls(WallParticles):
                         self.terms.momentum_pressure.seen(p_w, x_i.y - r_iw.y),
                         1.0 / rho_w,
                     ),
-                    0.0,
+                    floor,
                 )
                 if ti.static(self.terms.wall_viscosity):
                     c_i = self.fluid.sound_speed[i]

@@ -45,7 +45,7 @@ class RepulsiveWalls(WallParticles):
     """The repulsive boundary particles of a run: the model's lines and the gate."""
 
     has_own_particles = False
-    LAYOUT_FIELDS = ("wall_gap",)
+    MODEL_FIELDS = ("wall_gap",)
     FORCE_FIELDS = (
         "boundary_beta",
         "boundary_stiffness_factor",
