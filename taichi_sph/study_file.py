@@ -206,9 +206,9 @@ def load_study(name_or_path: str | os.PathLike) -> Study:
     seen: dict[str, StudyPoint] = {}
     for values in combos:
         _refuse_list_values(values, path)
-        data = apply_values(base, values, str(path))  # its errors name the path
+        point_data = apply_values(base, values, str(path))  # its errors name the path
         try:
-            config = SimulationConfig.from_dict(data)
+            config = SimulationConfig.from_dict(point_data)
             case_of(config.case).check_densities()
         except ConfigError as error:
             raise ConfigError(f"{path}: {error}") from error

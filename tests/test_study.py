@@ -28,6 +28,7 @@ from taichi_sph.study import (
     run_study,
     study_files,
 )
+from taichi_sph.study_file import tomllib
 
 from .helpers import TINY_STUDY, assert_same_run
 
@@ -56,6 +57,10 @@ def test_predefined_studies_expand():
         "lock-exchange_s0.910_nx200_dh0.50",
     ]
     assert [p.run_id for p in load_study("quick").points] == ids, "ids are stable"
+    # the file's description and cost, not a point's (a loop variable once shadowed them)
+    written = tomllib.loads(quick.text)
+    assert quick.description == written["description"] != ""
+    assert quick.cost == written["cost"] != ""
     assert quick.points[0].config.case.density_light == 1000.0
     assert quick.points[0].config.case.density_heavy == 1025.0
     assert len(load_study("paper-convergence").points) == 15
