@@ -54,7 +54,7 @@ def study_file_path(tmp_path_factory):
     folder = tmp_path_factory.mktemp("cf-study")
     path = folder / "two.toml"
     # improved-0.6: the 0.7 preset at half the sound speed fails the tiny tank's 20
-    # settling steps against the gate (docs/validation.md 4.10)
+    # settling steps against the gate (docs/validation.md section 5)
     path.write_text(TINY_STUDY + '\n[axes]\n"scheme.name" = ["paper", "improved-0.6"]\n')
     return run_study(path, out=folder / "out", progress=False)
 
