@@ -175,9 +175,8 @@ class NeighbourGrid:
                     self.previous_cell[k] = c
         self.previous_start[self.geometry.n_cells] = n
         for i in range(n):
-            cell = self.geometry.row(position[i].y) * self.geometry.nx + self.geometry.column(
-                position[i].x
-            )
+            x_i = position[i]
+            cell = self.geometry.row(x_i.y) * self.geometry.nx + self.geometry.column(x_i.x)
             self.cell_of[i] = cell
             ti.atomic_add(self.cell_fill[cell], 1)
             if moved and not self.adjacent(cell, self.previous_cell[i]):

@@ -85,7 +85,8 @@ class StableTimeStep:
         c_i = self.eos.sound_speed(rho_i, fluid.rest_density[i])
         dt = self.courant_factor * courant_time_step(h_i, c_i)
         if ti.static(self.force_factor > 0.0):
-            dt = ti.min(dt, self.force_factor * force_time_step(h_i, fluid.acceleration[i].norm()))
+            acceleration = fluid.acceleration[i]
+            dt = ti.min(dt, self.force_factor * force_time_step(h_i, acceleration.norm()))
         return dt
 
 
@@ -181,10 +182,17 @@ class MidpointIntegrator:
             rho_half = rho + 0.5 * dt * rate
             self.fluid.density[i] = rho_half
             self.terms.update_particle(self.fluid, i)
-            self.neighbourhood.displace(i, 0.5 * dt * self.fluid.advection_velocity[i])
+            advection = self.fluid.advection_velocity[i]
+            self.neighbourhood.displace(i, 0.5 * dt * advection)
             if ti.static(self.budget):
                 p_old = self.terms.eos.pressure(rho, self.fluid.rest_density[i])
                 self._book_compression(i, dt, rho, p_old, rho_half, self.fluid.pressure[i])
+                # the drift's lift by the XSPH correction, dt/2 (v^ - v^n)
+                # (read whole: reading a component straight from a field element,
+                # velocity[i].y, made this loop 3 times slower; docs/performance.md 0.7.1)
+                v_n = self.fluid.velocity[i]
+                xsph_z = ti.cast(advection.y, ti.f64) - ti.cast(v_n.y, ti.f64)
+                self._book_lift(i, XSPH_TERM, 0.5 * ti.cast(dt, ti.f64) * xsph_z)
 
     @ti.func
     def _kick_and_drift(self, dt, damping):
@@ -195,18 +203,15 @@ class MidpointIntegrator:
             self.fluid.velocity[i] = v
             self.neighbourhood.displace(i, 0.5 * dt * v)
             if ti.static(self.budget):
-                v_old64 = ti.cast(v_old, ti.f64)
-                self._book_force_work(i, dt, v_old64, 0.5 * (v_old64 + ti.cast(v, ti.f64)))
+                v_mean = 0.5 * (ti.cast(v_old, ti.f64) + ti.cast(v, ti.f64))
+                self._book_force_work(i, dt, v_mean)
 
     @ti.func
-    def _book_force_work(self, i, dt, v_old, v_mean):
-        # Energy budget: each force term's work m dt a_k . v_mean, the body force's work
-        # plus the potential energy gained along v_mean (energy_budget), and the lift of
-        # this step's first half drift by the XSPH correction, dt/2 (v^ - v^n) (the
-        # advection velocity is unchanged since that drift).
+    def _book_force_work(self, i, dt, v_mean):
+        # Energy budget: each force term's work m dt a_k . v_mean, and the body force's
+        # work plus the potential energy gained along v_mean (energy_budget).
         m_dt = ti.cast(self.fluid.mass[i], ti.f64) * ti.cast(dt, ti.f64)
         work = self.fluid.term_work[i]
-        xsph_z = ti.cast(self.fluid.advection_velocity[i].y, ti.f64) - v_old.y
         power = ti.cast(self.fluid.term_acceleration[i], ti.f64) @ v_mean
         for k in ti.static(range(len(FORCE_TERMS))):
             work[k] += m_dt * power[k]
@@ -214,7 +219,6 @@ class MidpointIntegrator:
             self.terms.momentum_pressure.body_acceleration(self.fluid.density[i]), ti.f64
         )
         work[HYDROSTATIC_TERM] += m_dt * ((body.y + self.gravity) * v_mean.y + body.x * v_mean.x)
-        work[XSPH_TERM] += 0.5 * m_dt * self.gravity * xsph_z
         self.fluid.term_work[i] = work
 
     @ti.func
@@ -265,9 +269,10 @@ class MidpointIntegrator:
             if ti.static(self.budget):
                 self._book_lift(i, XSPH_TERM, 0.5 * ti.cast(dt, ti.f64) * ti.cast(xsph.y, ti.f64))
             if ti.static(self.terms.shifting.active):
+                v = self.fluid.velocity[i]
                 shifting = self.terms.shifting.shift(
                     self.fluid.smoothing_length[i],
-                    self.fluid.velocity[i].norm(),
+                    v.norm(),
                     dt,
                     self.fluid.concentration_gradient[i],
                 )
@@ -275,11 +280,10 @@ class MidpointIntegrator:
                 if ti.static(self.budget):
                     self._book_lift(i, SHIFTING_TERM, ti.cast(shifting.y, ti.f64))
                 if ti.static(self.terms.shifting.corrects_velocity):
-                    v_old = self.fluid.velocity[i]
-                    v_new = shifted_velocity(v_old, self.fluid.velocity_gradient[i], shifting)
+                    v_new = shifted_velocity(v, self.fluid.velocity_gradient[i], shifting)
                     self.fluid.velocity[i] = v_new
                     if ti.static(self.budget):
-                        self._book_velocity_change(i, SHIFTING_TERM, v_old, v_new)
+                        self._book_velocity_change(i, SHIFTING_TERM, v, v_new)
             self.neighbourhood.displace(i, shift)
             rho_half = self.fluid.density[i]
             rho_new = rho_half + 0.5 * dt * self.fluid.density_rate[i]
