@@ -105,6 +105,16 @@ class GridGeometry:
         return self.row(x.y - radius), self.row(x.y + radius)
 
     @ti.func
+    def cell_holding(self, x):
+        """The cell holding ``x``, or -1 outside the grid's box."""
+        col = ti.floor((x.x - self.origin_x) / self.cell_width, ti.i32)
+        row = ti.floor((x.y - self.origin_z) / self.row_height, ti.i32)
+        cell = -1
+        if 0 <= col < self.nx and 0 <= row < self.nz:
+            cell = row * self.nx + col
+        return cell
+
+    @ti.func
     def columns_within(self, x, radius, row):
         """First and last column (inclusive) of ``row`` that can hold a point within
         ``radius`` of ``x`` (the columns within the circle's half-chord)."""
@@ -316,6 +326,11 @@ class FluidNeighbourhood:
         """True once the particles are in the order of a sort (``grid.cell_start``)."""
         widest = 2.0 * (parameters.max_smoothing_length + self.skin) / dp
         self.lists = NeighbourList(fluid.n, math.ceil(LIST_ROOM * math.pi * widest**2))
+        self.widest_list_reach = (
+            2.0 * ((1.0 + SEARCH_MARGIN) * parameters.max_smoothing_length + self.skin) + self.skin
+        )
+        """:meth:`list_reach` of lists built while every smoothing length is at most the
+        largest allowed, m."""
         self.widest_h = ti.field(real, ())
         """Largest smoothing length of any particle (at least ``h0``), m."""
         self._sort_test = ti.field(ti.f64, 2)
@@ -371,6 +386,12 @@ class FluidNeighbourhood:
     @list_radius.setter
     def list_radius(self, radius: float) -> None:
         self._sort_test[1] = radius
+
+    @ti.func
+    def list_reach(self):
+        """The list radius plus a skin, m: a query from where the lists were built that
+        reaches every place a pair support can cover until the lists fall due."""
+        return ti.cast(self._sort_test[1] + self.skin, self.widest_h.dtype)
 
     @ti.func
     def decide_sort(self):

@@ -73,6 +73,16 @@ class Solver:
             ),
         )
         self._continuity_walls = tuple(wall for wall in self.walls if wall.joins_continuity)
+        self._near_walls = ti.field(ti.i32, self.n_fluid)
+        """1 for a particle that some wall particle may be within reach of until the
+        lists fall due (:meth:`_mark_near_walls`); the pair passes skip the walls'
+        rows for the others."""
+        self._wall_cells = ti.field(ti.i32, self.geometry.n_cells)
+        """1 for a grid cell with some wall particle within :attr:`_wall_cell_reach`
+        of a point in it (:meth:`_mark_wall_cells`)."""
+        self._wall_cell_reach = self.neighbourhood.widest_list_reach
+        """The reach of the cells' marks, m: that of any neighbour list while every
+        smoothing length is at most the largest allowed."""
         self.health = HealthMonitor(self.fluid, walls, config.scheme, parameters, real)
         self.integrator = MidpointIntegrator(
             self.fluid,
@@ -90,6 +100,7 @@ class Solver:
         self.settled_steps = 0
         """Damped settling steps taken (sets the damping schedule)."""
 
+        self._mark_wall_cells()
         self.fluid.load_at_rest(self.state)
         self.neighbourhood.widest_h[None] = max(
             parameters.smoothing_length, float(self.state.smoothing_length.max())
@@ -110,7 +121,59 @@ class Solver:
             self.check_health()  # the run has gone unstable: name the cause, not the lists
         self.neighbourhood.sort()
         self.health.check_neighbour_lists(self.neighbourhood, self._where())
+        self._mark_near_walls()
         self.update_equation_of_state()
+
+    @ti.kernel
+    def _mark_wall_cells(self):
+        # A cell is marked if some wall particle is within the reach plus half the
+        # cell's diagonal of its centre (so within the reach of some point in it).
+        g = self.geometry
+        reach = self._wall_cell_reach + 0.5 * ti.sqrt(g.cell_width**2 + g.row_height**2)
+        for c in range(g.n_cells):
+            centre = ti.Vector(
+                [
+                    g.origin_x + (c % g.nx + 0.5) * g.cell_width,
+                    g.origin_z + (c // g.nx + 0.5) * g.row_height,
+                ]
+            )
+            self._wall_cells[c] = self._any_wall_within(centre, reach)
+
+    @ti.kernel
+    def _mark_near_walls(self):
+        # Until the lists fall due a particle stays within its drift of where the lists
+        # were built, and every pair support plus that drift is within the list radius
+        # (FluidNeighbourhood.decide_sort): a particle with no wall particle within
+        # reach (the list radius and a skin against round-off) of that place finds none
+        # in its support, and the walls' rows would add nothing to its sums. Skipping
+        # them for those leaves the bits as they were (at 500 x 50, 88 % of the
+        # particles, and a tenth of each pair pass).
+        # Particles in unmarked cells are not near (the cells are marked for the widest
+        # lists); the others are searched.
+        reach = self.neighbourhood.list_reach()
+        narrow = reach <= self._wall_cell_reach
+        for i in range(self.n_fluid):
+            x_i = self.neighbourhood.lists.position[i]
+            cell = self.geometry.cell_holding(x_i)
+            near = 0
+            if not narrow or cell < 0 or self._wall_cells[cell]:
+                near = self._any_wall_within(x_i, reach)
+            self._near_walls[i] = near
+
+    @ti.func
+    def _any_wall_within(self, x, reach):
+        """1 if some wall particle is within ``reach`` (m) of ``x``, else 0."""
+        near = 0
+        first_row, last_row = self.geometry.rows_within(x, reach)
+        for row in range(first_row, last_row + 1):
+            for m in ti.static(range(len(self.walls))):
+                first, end = self.walls[m].grid.slots_within(x, reach, row)
+                for w in range(first, end):
+                    r = x - self.walls[m].particles.position[w]
+                    if r.dot(r) < reach * reach:
+                        near = 1
+                        break
+        return near
 
     def update_equation_of_state(self) -> None:
         """Pressure, sound speed and the pair terms' per-particle factors from the
@@ -200,11 +263,12 @@ class Solver:
                             tensile_acc -= (self.fluid.budget_mass[j] * tensile_term * f) * r_ij
                 acc -= (self.fluid.mass[j] * term * f) * r_ij
             fluid_acc = acc
-            radius = self.neighbourhood.support_radius()
-            first_row, last_row = self.geometry.rows_within(x_i, radius)
-            for row in range(first_row, last_row + 1):
-                for m in ti.static(range(len(self.walls))):
-                    acc = self.walls[m].add_force_in_row(i, row, radius, acc)
+            if self._near_walls[i]:
+                radius = self.neighbourhood.support_radius()
+                first_row, last_row = self.geometry.rows_within(x_i, radius)
+                for row in range(first_row, last_row + 1):
+                    for m in ti.static(range(len(self.walls))):
+                        acc = self.walls[m].add_force_in_row(i, row, radius, acc)
             self.fluid.acceleration[i] = acc
             if ti.static(self.budget):
                 pressure_acc = fluid_acc - body - viscous_acc - tensile_acc
@@ -266,7 +330,7 @@ class Solver:
                         rate += diffusion_ij
                         if ti.static(self.budget):
                             diffusion += diffusion_ij
-            if ti.static(len(self._continuity_walls) > 0):
+            if ti.static(len(self._continuity_walls) > 0) and self._near_walls[i]:
                 radius = self.neighbourhood.support_radius()
                 first_row, last_row = self.geometry.rows_within(x_i, radius)
                 for row in range(first_row, last_row + 1):
@@ -336,9 +400,18 @@ class Solver:
         """Remove the gate particles, start the clock (``t = 0``) and the energy budget."""
         for wall in self.walls:
             wall.remove_gate()
+        self._mark_wall_cells()
+        self._mark_near_walls()
         self.gate_removed = True
         self.time = 0.0
         self.fluid.clear_term_work()
+
+    def near_walls(self) -> np.ndarray:
+        """Which particles (initial order) the pair passes sum the walls' rows for until
+        the lists fall due: the others have no wall particle within reach."""
+        flags = np.empty(self.n_fluid, dtype=bool)
+        flags[self.fluid.particle_id.to_numpy()] = self._near_walls.to_numpy() == 1
+        return flags
 
     def term_work(self) -> np.ndarray:
         """The energy budget's terms since gate removal (J m-1, in the order of
@@ -406,6 +479,8 @@ class Solver:
         self.integrator.restore(state)
         for wall in self.walls:
             wall.restore(state)
+        self._mark_wall_cells()
+        self._mark_near_walls()
 
     # ---------------------------------------------------------------- output
     def snapshot(self) -> Snapshot:
