@@ -330,14 +330,15 @@ class Solver:
                         rate += diffusion_ij
                         if ti.static(self.budget):
                             diffusion += diffusion_ij
-            if ti.static(len(self._continuity_walls) > 0) and self._near_walls[i]:
-                radius = self.neighbourhood.support_radius()
-                first_row, last_row = self.geometry.rows_within(x_i, radius)
-                for row in range(first_row, last_row + 1):
-                    for m in ti.static(range(len(self._continuity_walls))):
-                        rate, grad_c = self._continuity_walls[m].add_density_rate_in_row(
-                            i, row, radius, rate, grad_c
-                        )
+            if ti.static(len(self._continuity_walls) > 0):  # noqa: SIM102 (compile-time)
+                if self._near_walls[i]:
+                    radius = self.neighbourhood.support_radius()
+                    first_row, last_row = self.geometry.rows_within(x_i, radius)
+                    for row in range(first_row, last_row + 1):
+                        for m in ti.static(range(len(self._continuity_walls))):
+                            rate, grad_c = self._continuity_walls[m].add_density_rate_in_row(
+                                i, row, radius, rate, grad_c
+                            )
             self.fluid.density_rate[i] = rate
             if ti.static(self.budget and self.terms.density_diffusion.active):
                 self.fluid.diffusion_rate[i] = diffusion
