@@ -61,13 +61,16 @@ class StopRequest:
 
 
 @contextmanager
-def stop_on_signals() -> Iterator[StopRequest]:
+def stop_on_signals(restore: bool = True) -> Iterator[StopRequest]:
     """Route SIGINT and SIGTERM to a fresh :class:`StopRequest` (main thread only);
-    the previous handlers come back on exit."""
+    the previous handlers come back on exit, unless ``restore`` is false (a process
+    whose work is done: a late signal is then only recorded, and cannot kill it while
+    it reports and shuts down)."""
     stop = StopRequest()
     previous = {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
     try:
         yield stop
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        if restore:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)

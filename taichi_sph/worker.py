@@ -41,7 +41,10 @@ def die_with_parent(parent: int) -> None:
 def main() -> int:
     if len(sys.argv) > 2:
         die_with_parent(int(sys.argv[2]))
-    with stop_on_signals() as stop:  # first, so a stop during start-up is not lost
+    # first, so that a stop during start-up is not lost; and kept to the end, so that a
+    # stop after the run (during the summary or Python's shut-down) cannot kill the
+    # process and make its parent discard the complete result file
+    with stop_on_signals(restore=False) as stop:
         from .checkpoint import CheckpointPolicy, resume_or_start
         from .config import SimulationConfig
         from .result_dataset import write_dataset

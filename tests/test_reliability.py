@@ -145,6 +145,27 @@ def test_a_second_study_on_a_busy_folder_is_refused_with_the_holders_pid(tmp_pat
         assert ds.attrs["status"] in ("completed", "interrupted")
 
 
+@pytest.mark.parametrize(("restore", "returncode"), [(False, 0), (True, -signal.SIGTERM)])
+def test_a_finished_worker_outlives_a_late_stop(restore, returncode):
+    # A stop that reaches a study's worker after its result file is written (while it
+    # reports or shuts down) used to kill it, and its parent then discarded the
+    # complete file (a run of the test above found no file). The worker keeps its
+    # handlers to the end: the late signal is only recorded.
+    code = (
+        "import os, signal, time\n"
+        "from taichi_sph.interruption import stop_on_signals\n"
+        f"with stop_on_signals(restore={restore}) as stop:\n"
+        "    pass\n"
+        "os.kill(os.getpid(), signal.SIGTERM)\n"
+        "time.sleep(0.2)\n"
+        "print(stop.signal)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == returncode
+    if not restore:
+        assert done.stdout.strip() == str(int(signal.SIGTERM))
+
+
 def test_two_runs_on_one_result_file_are_refused(tmp_path):
     out = tmp_path / "run.nc"
     first = cli(*tiny_args(out, settle_steps=3000))
