@@ -146,10 +146,9 @@ class Solver:
         # (FluidNeighbourhood.decide_sort): a particle with no wall particle within
         # reach (the list radius and a skin against round-off) of that place finds none
         # in its support, and the walls' rows would add nothing to its sums. Skipping
-        # them for those leaves the bits as they were (at 500 x 50, 88 % of the
-        # particles, and a tenth of each pair pass).
-        # Particles in unmarked cells are not near (the cells are marked for the widest
-        # lists); the others are searched.
+        # them for those leaves the bits as they were (at 500 x 50, 87-91 % of the
+        # particles: a tenth of each pair pass). Particles in unmarked cells (marked for
+        # the widest lists) are not near; the others are searched.
         reach = self.neighbourhood.list_reach()
         narrow = reach <= self._wall_cell_reach
         for i in range(self.n_fluid):
