@@ -65,7 +65,8 @@ def stop_on_signals(restore: bool = True) -> Iterator[StopRequest]:
     """Route SIGINT and SIGTERM to a fresh :class:`StopRequest` (main thread only);
     the previous handlers come back on exit, unless ``restore`` is false (a process
     whose work is done: a late signal is then only recorded, and cannot kill it while
-    it reports and shuts down)."""
+    it reports; Python's shut-down puts the default action back, so such a process
+    ignores the signals before it exits)."""
     stop = StopRequest()
     previous = {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
     try:

@@ -19,7 +19,7 @@ import signal
 import sys
 from pathlib import Path
 
-from .interruption import stop_on_signals
+from .interruption import STOP_SIGNALS, stop_on_signals
 
 PR_SET_PDEATHSIG = 1
 """Linux ``prctl`` option: the signal this process gets when its parent dies."""
@@ -41,9 +41,9 @@ def die_with_parent(parent: int) -> None:
 def main() -> int:
     if len(sys.argv) > 2:
         die_with_parent(int(sys.argv[2]))
-    # first, so that a stop during start-up is not lost; and kept to the end, so that a
-    # stop after the run (during the summary or Python's shut-down) cannot kill the
-    # process and make its parent discard the complete result file
+    # first, so that a stop during start-up is not lost; and kept to the end: a stop
+    # after the run (during the summary or the shut-down) must not kill the process,
+    # or its parent discards the complete result file
     with stop_on_signals(restore=False) as stop:
         from .checkpoint import CheckpointPolicy, resume_or_start
         from .config import SimulationConfig
@@ -73,6 +73,10 @@ def main() -> int:
         "resumed_from": resume.step if resume is not None else None,
     }
     print(json.dumps(summary), flush=True)
+    # Python's shut-down puts back the default action of signals that have a Python
+    # handler (a SIGTERM then kills the process), not of ignored ones
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
     return stop.exit_code if result.interrupted else 0
 
 

@@ -166,6 +166,34 @@ def test_a_finished_worker_outlives_a_late_stop(restore, returncode):
         assert done.stdout.strip() == str(int(signal.SIGTERM))
 
 
+def test_a_worker_stopped_as_its_result_appears_keeps_it(tmp_path):
+    # The worker itself, told to stop the moment its result file is in place (while it
+    # reports and shuts down): it must exit as a finished run (0, with its summary),
+    # not be killed by the signal; its parent would then discard the file.
+    import json
+
+    from .helpers import small_config
+
+    out = tmp_path / "run.nc"
+    worker = subprocess.Popen(
+        [sys.executable, "-m", "taichi_sph.worker", str(out), str(os.getpid())],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    request = {"config": small_config().to_dict(), "threads": 1, "checkpoint": None}
+    worker.stdin.write(json.dumps(request))
+    worker.stdin.close()
+    wait_for(lambda: out.is_file() or worker.poll() is not None)
+    worker.send_signal(signal.SIGTERM)
+    stdout = worker.stdout.read()
+    worker.wait(timeout=120)
+    assert worker.returncode == 0, worker.stderr.read()
+    assert json.loads(stdout.strip().splitlines()[-1])["status"] == "completed"
+    assert out.is_file()
+
+
 def test_two_runs_on_one_result_file_are_refused(tmp_path):
     out = tmp_path / "run.nc"
     first = cli(*tiny_args(out, settle_steps=3000))
