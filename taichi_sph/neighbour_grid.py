@@ -326,9 +326,7 @@ class FluidNeighbourhood:
         """True once the particles are in the order of a sort (``grid.cell_start``)."""
         widest = 2.0 * (parameters.max_smoothing_length + self.skin) / dp
         self.lists = NeighbourList(fluid.n, math.ceil(LIST_ROOM * math.pi * widest**2))
-        self.widest_list_reach = (
-            2.0 * ((1.0 + SEARCH_MARGIN) * parameters.max_smoothing_length + self.skin) + self.skin
-        )
+        self.widest_list_reach = self.list_radius_for(parameters.max_smoothing_length) + self.skin
         """:meth:`list_reach` of lists built while every smoothing length is at most the
         largest allowed, m."""
         self.widest_h = ti.field(real, ())
@@ -387,6 +385,11 @@ class FluidNeighbourhood:
     def list_radius(self, radius: float) -> None:
         self._sort_test[1] = radius
 
+    def list_radius_for(self, widest_h: float) -> float:
+        """Radius of lists built while the widest smoothing length is ``widest_h``: the
+        widest support and the skin on each side, m."""
+        return 2.0 * ((1.0 + SEARCH_MARGIN) * widest_h + self.skin)
+
     @ti.func
     def list_reach(self):
         """The list radius plus a skin, m: a query from where the lists were built that
@@ -418,7 +421,7 @@ class FluidNeighbourhood:
         self._sorted = True
         self.fluid.reorder(self.grid.order)
         self.fluid.clear_displacement()
-        self.list_radius = 2.0 * ((1.0 + SEARCH_MARGIN) * self.widest_h[None] + self.skin)
+        self.list_radius = self.list_radius_for(self.widest_h[None])
         self.sort_due[None] = 0
         self.lists.build(self.grid, self.fluid.position, self.list_radius)
 
