@@ -9,6 +9,7 @@ import taichi as ti
 
 from .equation_of_state import TaitEquationOfState
 from .neighbour_grid import PAIR_LOOP_BLOCK
+from .runtime import serial_loops
 from .smoothing_kernels import wendland_c2
 
 
@@ -89,7 +90,7 @@ class ShepardFilter:
     @ti.kernel
     def reinitialise(self, fluid: ti.template(), lists: ti.template()):
         """Filter the densities of ``fluid`` over its neighbour ``lists``."""
-        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
+        ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
         for i in range(fluid.n):
             x_i, h_i, phase_i = fluid.position[i], fluid.smoothing_length[i], fluid.phase[i]
             # i itself first, then its listed neighbours of the same phase
@@ -107,6 +108,7 @@ class ShepardFilter:
                     numerator += num
                     denominator += den
             fluid.scratch_density[i] = numerator / denominator
+        ti.loop_config(serialize=ti.static(serial_loops()))
         for i in range(fluid.n):
             rho = fluid.scratch_density[i]
             fluid.density[i] = rho

@@ -35,6 +35,8 @@ import math
 import numpy as np
 import taichi as ti
 
+from .runtime import serial_loops
+
 PAIR_LOOP_BLOCK = 256
 """Particles per parallel task in the loops over neighbours: small tasks let one
 thread take over another's share when that thread wakes late (at 500 x 50 on 2
@@ -177,13 +179,15 @@ class NeighbourGrid:
         """
         self.drift[None] = 0.0
         self.jumped[None] = 1 - moved
-        for c in self.cell_fill:
+        ti.loop_config(serialize=ti.static(serial_loops()))
+        for c in range(self.geometry.n_cells):
             self.previous_start[c] = self.cell_start[c]
             self.cell_fill[c] = 0
             if moved:
                 for k in range(self.cell_start[c], self.cell_start[c + 1]):
                     self.previous_cell[k] = c
         self.previous_start[self.geometry.n_cells] = n
+        ti.loop_config(serialize=ti.static(serial_loops()))
         for i in range(n):
             x_i = position[i]
             cell = self.geometry.row(x_i.y) * self.geometry.nx + self.geometry.column(x_i.x)
@@ -192,7 +196,8 @@ class NeighbourGrid:
             if moved and not self.adjacent(cell, self.previous_cell[i]):
                 ti.atomic_max(self.jumped[None], 1)
         self._exclusive_scan(n)
-        for c in self.cell_fill:
+        ti.loop_config(serialize=ti.static(serial_loops()))
+        for c in range(self.geometry.n_cells):
             if not self.jumped[None]:
                 self._place_from_around(c)
         if self.jumped[None]:
@@ -215,18 +220,21 @@ class NeighbourGrid:
         # cell_start = exclusive prefix sum of cell_fill: within each row, then the
         # rows' totals (parallel over rows; no serial loop over cells).
         nx, nz = self.geometry.nx, self.geometry.nz
+        ti.loop_config(serialize=ti.static(serial_loops()))
         for row in range(nz):
             total = 0
             for column in range(nx):
                 self.cell_start[row * nx + column] = total
                 total += self.cell_fill[row * nx + column]
             self.row_total[row] = total
+        ti.loop_config(serialize=ti.static(serial_loops()))
         for row in range(nz):
             start = 0
             for below in range(row):
                 start += self.row_total[below]
             self.row_start[row] = start
-        for c in self.cell_fill:
+        ti.loop_config(serialize=ti.static(serial_loops()))
+        for c in range(self.geometry.n_cells):
             self.cell_start[c] += self.row_start[c // nx]
         self.cell_start[self.geometry.n_cells] = n
 
@@ -279,6 +287,7 @@ class NeighbourList:
 
     @ti.kernel
     def _copy(self, position: ti.template()):
+        ti.loop_config(serialize=ti.static(serial_loops()))
         for i in range(self.n):
             self.position[i] = position[i]
 
@@ -288,7 +297,7 @@ class NeighbourList:
         search widened by the grid's drift)."""
         self.most[None] = 0
         self.fullest[None] = self.n
-        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
+        ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.n):
             x_i = self.position[i]
             found = 0
@@ -304,6 +313,7 @@ class NeighbourList:
                         found += 1
             self.count[i] = found
             ti.atomic_max(self.most[None], found)
+        ti.loop_config(serialize=ti.static(serial_loops()))
         for i in range(self.n):
             if self.count[i] == self.most[None]:
                 ti.atomic_min(self.fullest[None], i)

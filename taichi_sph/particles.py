@@ -4,6 +4,7 @@ import numpy as np
 import taichi as ti
 
 from .energy_budget import FORCE_TERMS, PARTICLE_TERMS
+from .runtime import serial_loops
 
 BUDGET_TERMS = len(PARTICLE_TERMS)
 
@@ -113,6 +114,7 @@ class FluidParticles:
     @ti.kernel
     def clear_displacement(self):
         """Zero every particle's path length since the sort."""
+        ti.loop_config(serialize=ti.static(serial_loops()))
         for i in range(self.n):
             self.displacement[i] = 0.0
 
@@ -122,10 +124,12 @@ class FluidParticles:
 
     @ti.kernel
     def _reorder(self, order: ti.template()):
+        ti.loop_config(serialize=ti.static(serial_loops()))
         for k in range(self.n):
             src = order[k]
             for m in ti.static(range(len(self._carried))):
                 self._scratch[m][k] = self._carried[m][src]
+        ti.loop_config(serialize=ti.static(serial_loops()))
         for k in range(self.n):
             for m in ti.static(range(len(self._carried))):
                 self._carried[m][k] = self._scratch[m][k]

@@ -105,18 +105,18 @@ class Solver:
         self.neighbourhood.widest_h[None] = max(
             parameters.smoothing_length, float(self.state.smoothing_length.max())
         )
-        self._sort_fluid()
+        self.rebuild_neighbours()
         self.integrator.start(self)
 
     # ------------------------------------------------------------- passes
     def refresh_neighbours(self) -> None:
         """Re-sort and re-list once a pair within its support might be missing."""
         if self.neighbourhood.needs_sort():
-            self._sort_fluid()
+            self.rebuild_neighbours()
 
-    def _sort_fluid(self) -> None:
-        # Sort the particles into their cells, list every particle's neighbours and
-        # evaluate the equation of state in the new order.
+    def rebuild_neighbours(self) -> None:
+        """Sort the particles into their cells, list every particle's neighbours and
+        evaluate the equation of state in the new order."""
         if self.neighbourhood.widest_smoothing_length > self.parameters.max_smoothing_length:
             self.check_health()  # the run has gone unstable: name the cause, not the lists
         self.neighbourhood.sort()
@@ -151,6 +151,7 @@ class Solver:
         # the widest lists) are not near; the others are searched.
         reach = self.neighbourhood.list_reach()
         narrow = reach <= self._wall_cell_reach
+        ti.loop_config(serialize=ti.static(runtime.serial_loops()))
         for i in range(self.n_fluid):
             x_i = self.neighbourhood.lists.position[i]
             cell = self.geometry.cell_holding(x_i)
@@ -199,25 +200,27 @@ class Solver:
 
     @ti.kernel
     def _update_particles(self):
+        ti.loop_config(serialize=ti.static(runtime.serial_loops()))
         for i in range(self.n_fluid):
             self.terms.update_particle(self.fluid, i)
 
     @ti.kernel
     def _forces(self):
-        self.force_pass()
+        self.force_pass(1)
 
     @ti.kernel
     def _density_rate_and_xsph(self):
-        self.density_rate_pass()
+        self.density_rate_pass(1)
 
     @ti.func
-    def force_pass(self):
+    def force_pass(self, live):
         """The walls' prepared state, then the momentum equation: pressure, artificial
-        viscosity, tensile term, walls, gravity (parallel loops)."""
+        viscosity, tensile term, walls, gravity (parallel loops; over no particle
+        unless ``live`` is 1)."""
         for m in ti.static(range(len(self.walls))):
-            self.walls[m].prepare_pass()
-        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
-        for i in range(self.n_fluid):
+            self.walls[m].prepare_pass(live)
+        ti.loop_config(serialize=ti.static(runtime.serial_loops()), block_dim=PAIR_LOOP_BLOCK)
+        for i in range(self.n_fluid * live):
             x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
             p_i = self.terms.momentum_pressure.seen(self.fluid.pressure[i], x_i.y)
             volume_i, tensile_i = self.fluid.specific_volume[i], self.fluid.tensile_stress[i]
@@ -276,11 +279,12 @@ class Solver:
                 )
 
     @ti.func
-    def density_rate_pass(self):
+    def density_rate_pass(self, live):
         """Continuity ``D_i`` and the XSPH sum ``xi_i``, over fluid neighbours of both
-        phases and the walls that join the continuity sum (a parallel loop)."""
-        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
-        for i in range(self.n_fluid):
+        phases and the walls that join the continuity sum (a parallel loop; over no
+        particle unless ``live`` is 1)."""
+        ti.loop_config(serialize=ti.static(runtime.serial_loops()), block_dim=PAIR_LOOP_BLOCK)
+        for i in range(self.n_fluid * live):
             x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
             h_i = self.fluid.smoothing_length[i]
             rate = 0.0

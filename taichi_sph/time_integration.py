@@ -23,6 +23,7 @@ import taichi as ti
 
 from .energy_budget import FORCE_TERMS, PARTICLE_TERMS
 from .particle_motion import shifted_velocity
+from .runtime import serial_loops
 
 HYDROSTATIC_TERM = PARTICLE_TERMS.index("hydrostatic")
 XSPH_TERM = PARTICLE_TERMS.index("xsph")
@@ -30,6 +31,10 @@ SHIFTING_TERM = PARTICLE_TERMS.index("shifting")
 COMPRESSION_TERM = PARTICLE_TERMS.index("compression")
 DIFFUSION_TERM = PARTICLE_TERMS.index("density_diffusion")
 SHEPARD_TERM = PARTICLE_TERMS.index("shepard")
+
+HALF_DRIFT, FORCES_AND_KICK, RATES_AND_FINISH, STEP_DONE = 0, 1, 2, 3
+"""The stages of a step, in order, and "none left" (what :meth:`MidpointIntegrator.step`
+resumes from after a re-sort)."""
 
 
 @ti.func
@@ -91,17 +96,17 @@ class StableTimeStep:
 
 
 class PairPasses(Protocol):
-    """What the integrator asks of the model between its stages: the two neighbour
-    passes as Taichi functions (each a parallel loop, compiled into the integrator's
-    kernels), and re-sorting when the lists fall due."""
+    """What the integrator asks of the model: the two neighbour passes as Taichi
+    functions (parallel loops over the first ``live * n`` particles, ``live`` 0 or 1,
+    compiled into the integrator's kernel), and re-sorting when the lists fall due."""
 
-    def refresh_neighbours(self) -> None: ...
+    def rebuild_neighbours(self) -> None: ...
 
     def compute_density_rate(self) -> None: ...
 
-    def force_pass(self) -> None: ...
+    def force_pass(self, live) -> None: ...
 
-    def density_rate_pass(self) -> None: ...
+    def density_rate_pass(self, live) -> None: ...
 
 
 @ti.data_oriented
@@ -109,9 +114,12 @@ class MidpointIntegrator:
     """The midpoint scheme's stages over the fluid particles, and the time step they
     leave for the next step (reduced on the device at the end of each step).
 
-    A step is three kernel launches (half drift; forces and kick; rates and finish),
-    each ending with the device's decision whether the neighbour lists are due, so
-    that the host reads back one flag between them and the next ``dt`` after them.
+    A step is one kernel launch of its three stages (half drift; forces and kick;
+    rates and finish). Each stage ends with the device's decision whether the
+    neighbour lists are due; once they are, the later stages' loops run over no
+    particles and the launch returns the stage to resume from after the re-sort. So
+    a step that needs no re-sort reads back one number (the stage) besides the next
+    ``dt``; one that does is launched again from there.
     """
 
     def __init__(
@@ -125,6 +133,10 @@ class MidpointIntegrator:
         self.neighbourhood = neighbourhood
         self.terms = terms
         self._time_step = ti.field(real, ())
+        self._live = ti.field(ti.i32, ())
+        """1 while the current stage may run (the lists are current), else 0."""
+        self._stopped_at = ti.field(ti.i32, ())
+        """The stage the lists fell due before (``STEP_DONE``: none)."""
 
     def start(self, passes: PairPasses) -> None:
         """Rates, advection velocity and time step of the initial state."""
@@ -134,11 +146,10 @@ class MidpointIntegrator:
 
     def step(self, dt: float, damping: float, passes: PairPasses) -> None:
         """One step of ``dt`` (``damping``: share of the velocity removed)."""
-        self._first_half(dt)
-        passes.refresh_neighbours()
-        self._forces_and_kick(passes, dt, damping)
-        passes.refresh_neighbours()
-        self._rates_and_finish(passes, dt)
+        stage = self._step_from(passes, HALF_DRIFT, dt, damping)
+        while stage != STEP_DONE:
+            passes.rebuild_neighbours()
+            stage = self._step_from(passes, stage, dt, damping)
 
     def time_step(self) -> float:
         """The step the stability rules allow in the current state, s."""
@@ -153,28 +164,42 @@ class MidpointIntegrator:
         self._time_step[None] = float(state["time_step"])
 
     @ti.kernel
-    def _first_half(self, dt: float):
-        self._half_drift(dt)
+    def _step_from(self, passes: ti.template(), start: ti.i32, dt: float, damping: float) -> ti.i32:
+        # The stages from `start` on, each while the lists are current; returns the
+        # stage they fell due before (STEP_DONE: none).
+        self._live[None] = 0
+        self._stopped_at[None] = STEP_DONE
+        self._open(start, HALF_DRIFT)
+        self._half_drift(dt, self._live[None])
         self.neighbourhood.decide_sort()
-
-    @ti.kernel
-    def _forces_and_kick(self, passes: ti.template(), dt: float, damping: float):
-        passes.force_pass()
-        self._kick_and_drift(dt, damping)
+        self._open(start, FORCES_AND_KICK)
+        passes.force_pass(self._live[None])
+        self._kick_and_drift(dt, damping, self._live[None])
         self.neighbourhood.decide_sort()
-
-    @ti.kernel
-    def _rates_and_finish(self, passes: ti.template(), dt: float):
-        passes.density_rate_pass()
-        self._finish(dt)
+        self._open(start, RATES_AND_FINISH)
+        passes.density_rate_pass(self._live[None])
+        self._finish(dt, self._live[None])
         self.neighbourhood.decide_sort()
+        return self._stopped_at[None]
 
     @ti.func
-    def _half_drift(self, dt):
+    def _open(self, start, stage):
+        # A stage runs if the step resumes there (the lists were just rebuilt) or the
+        # stages before it ran and left the lists current.
+        if stage == start:
+            self._live[None] = 1
+        elif self._live[None] == 1 and self.neighbourhood.sort_due[None] == 1:
+            self._live[None] = 0
+            self._stopped_at[None] = stage
+
+    @ti.func
+    def _half_drift(self, dt, live):
         # x^{n+1/2}, rho^{n+1/2}, h^{n+1/2} and the EOS there; the largest h sets the
         # neighbour search.
-        self.neighbourhood.restart_widest()
-        for i in range(self.fluid.n):
+        if live:
+            self.neighbourhood.restart_widest()
+        ti.loop_config(serialize=ti.static(serial_loops()))
+        for i in range(self.fluid.n * live):
             rho, rate = self.fluid.density[i], self.fluid.density_rate[i]
             h = half_step_smoothing_length(self.fluid.smoothing_length[i], dt, rate, rho)
             self.fluid.smoothing_length[i] = h
@@ -195,9 +220,10 @@ class MidpointIntegrator:
                 self._book_lift(i, XSPH_TERM, 0.5 * ti.cast(dt, ti.f64) * xsph_z)
 
     @ti.func
-    def _kick_and_drift(self, dt, damping):
+    def _kick_and_drift(self, dt, damping, live):
         # v^{n+1} = v^n + dt F^{n+1/2} (damped while settling); x += dt/2 v^{n+1}.
-        for i in range(self.fluid.n):
+        ti.loop_config(serialize=ti.static(serial_loops()))
+        for i in range(self.fluid.n * live):
             v_old = self.fluid.velocity[i]
             v = (v_old + dt * self.fluid.acceleration[i]) * (1.0 - damping)
             self.fluid.velocity[i] = v
@@ -259,11 +285,13 @@ class MidpointIntegrator:
         self.fluid.term_work[i] = work
 
     @ti.func
-    def _finish(self, dt):
+    def _finish(self, dt, live):
         # XSPH shift (and particle shifting), rho^{n+1} = rho^{n+1/2} + dt/2 D^{n+1},
         # h^{n+1}; store v^ = v + eps xi; and the next step's dt from the new state.
-        self._time_step[None] = 1.0e30
-        for i in range(self.fluid.n):
+        if live:
+            self._time_step[None] = 1.0e30
+        ti.loop_config(serialize=ti.static(serial_loops()))
+        for i in range(self.fluid.n * live):
             xsph = self.terms.xsph.velocity_correction(self.fluid.xsph_sum[i])
             shift = 0.5 * dt * xsph
             if ti.static(self.budget):
@@ -307,6 +335,7 @@ class MidpointIntegrator:
         """Energy budget: add ``sign m e(rho)`` to each particle's ``shepard`` term;
         called with -1 before the Shepard filter and +1 after it, it books the
         compression energy the filter adds, ``m (e(rho') - e(rho))``."""
+        ti.loop_config(serialize=ti.static(serial_loops()))
         for i in range(self.fluid.n):
             rho = ti.cast(self.fluid.density[i], ti.f64)
             rest = ti.cast(self.fluid.rest_density[i], ti.f64)

@@ -119,13 +119,13 @@ class WallParticles:
 
     @ti.kernel
     def _prepare(self):
-        self.prepare_pass()
+        self.prepare_pass(1)
 
     @ti.func
-    def prepare_pass(self):
+    def prepare_pass(self, live):
         """Update what the pair sums read from the fluid's current state (a parallel
-        loop run in the force kernel, before the force pass); nothing for a model
-        without such state."""
+        loop run in the force kernel, before the force pass, over no particle unless
+        ``live`` is 1); nothing for a model without such state."""
 
     def remove_gate(self) -> None:
         """Remove the gate's particles, if this model holds them."""

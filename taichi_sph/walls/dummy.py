@@ -27,6 +27,7 @@ from ..config import SimulationConfig
 from ..continuity import density_rate
 from ..neighbour_grid import PAIR_LOOP_BLOCK
 from ..parameters import SMOOTHING_LENGTH_HEADROOM, Parameters
+from ..runtime import serial_loops
 from ..smoothing_kernels import wendland_c2, wendland_c2_derivative
 from .base import TankWalls, WallContext, WallLayout, WallParticles
 
@@ -103,10 +104,10 @@ class DummyWalls(WallParticles):
         return self.pressure.to_numpy()[: self.n]
 
     @ti.func
-    def prepare_pass(self):
+    def prepare_pass(self, live):
         # Adami et al. (2012) eq. 27: p_w from the fluid particles within reach.
-        ti.loop_config(block_dim=PAIR_LOOP_BLOCK)
-        for w in range(self.particles.n):
+        ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
+        for w in range(self.particles.n * live):
             x_w = self.particles.position[w]
             numerator, denominator = 0.0, 0.0
             radius = self.neighbourhood.search_radius()
