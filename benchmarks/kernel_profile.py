@@ -2,8 +2,13 @@
 s = 0.91 lock exchange, per kernel (minimum, mean and maximum per call, ms).
 
 The minimum is a kernel's own cost; the mean adds this VM's noise (identical work
-differs by 10-30 % from one second to the next). Compare two versions by running
-each from its own source tree, alternated:
+differs by 10-30 % from one second to the next). Since 0.7.2 a step is one kernel,
+``_step_from``, whose parallel loops are listed as its numbered tasks (in order: half
+drift; the walls' preparation with dummy walls, forces, kick; continuity, finish); a
+step cut short by a re-sort launches it again with the earlier stages' loops over no
+particles, so the minimum of a stage's task can be that of an empty loop: read the
+mean there. With ``--threads 1`` every loop is serial and the whole step is one task.
+Compare two versions by running each from its own source tree, alternated:
 
     PYTHONPATH=/path/to/other/tree python benchmarks/kernel_profile.py --nx 500
     python benchmarks/kernel_profile.py --nx 500 --scheme paper --no-energy-budget
