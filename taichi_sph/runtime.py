@@ -27,10 +27,11 @@ def real_type(precision: str) -> type:
 
 
 def serial_loops() -> bool:
-    """Whether the package's loops over particles run serially: when Taichi runs on the
-    CPU with one thread. A parallel loop there still hands its work to the one worker
-    thread and waits for it, about 0.1 ms per loop on the project's VM (half of a step
-    at 20 x 2 particles); serial loops give the same bits. Read as a kernel compiles:
+    """Whether the package's loops over particles and cells run serially: when Taichi
+    runs on the CPU with one thread. A parallel loop there still hands its work to the
+    one worker thread and waits for it, about 0.1 ms per loop on the project's VM (most
+    of a step at 20 x 2 particles); serial loops give the same bits. Read as a kernel
+    compiles:
     ``ti.loop_config(serialize=ti.static(serial_loops()))`` before the loop."""
     cfg = ti.lang.impl.current_cfg()
     return cfg.arch in (ti.x64, ti.arm64) and cfg.cpu_max_num_threads == 1
