@@ -57,12 +57,12 @@ def main() -> None:
     solver = Solver(config)
     solver.remove_gate()
     for _ in range(args.warmup):
-        solver.step(solver.time_step())
+        solver.step()
     ti.sync()
     ti.profiler.clear_kernel_profiler_info()
     start = time.perf_counter()
     for _ in range(args.steps):
-        solver.step(solver.time_step())
+        solver.step()
     ti.sync()
     wall = (time.perf_counter() - start) / args.steps
     particles = solver.n_fluid + solver.n_boundary

@@ -109,25 +109,23 @@ def _measure(
         start = time.perf_counter()
         solver = Solver(config)
         solver.remove_gate()
-        solver.step(solver.time_step())
+        solver.step()
         ti.sync()
         return solver, time.perf_counter() - start
 
     def timed(count: int) -> tuple[float, float]:
         solver.restore_state(warmed_up)
         ti.sync()
-        simulated, start = 0.0, time.perf_counter()
+        began, start = solver.time, time.perf_counter()
         for _ in range(count):
-            dt = solver.time_step()
-            solver.step(dt)
-            simulated += dt
+            solver.step()
         ti.sync()
-        return time.perf_counter() - start, simulated
+        return time.perf_counter() - start, solver.time - began
 
     _, cold = build_and_step()
     solver, warm = build_and_step()
     for _ in range(warmup):
-        solver.step(solver.time_step())
+        solver.step()
     warmed_up = solver.save_state()
     if steps is None:
         probe, _ = timed(20)

@@ -9,6 +9,8 @@ and at every output time.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import taichi as ti
 
@@ -20,6 +22,10 @@ from .walls.base import TankWalls
 
 HEALTH_CHECK_INTERVAL = 200
 """Steps between two health checks (at step counts that are multiples of it)."""
+
+Where = Callable[[], str]
+"""Says where the run is (step and time) for a failure's message; called only when a
+check fails (reading the clock is a read-back from the device)."""
 
 
 class SimulationError(RuntimeError):
@@ -89,10 +95,10 @@ class HealthMonitor:
             ti.atomic_max(self._worst_density[None], ti.abs(rho / self.fluid.rest_density[i] - 1.0))
             ti.atomic_max(self._largest_h[None], h)
 
-    def check(self, where: str) -> None:
+    def check(self, where: Where) -> None:
         """Raise :class:`SimulationError` on NaN/inf, particles out of the tank, a density
         outside the window ``|rho/rho0 - 1| <= max_density_deviation`` or a smoothing
-        length beyond the neighbour cells; ``where`` (step and time) ends the message."""
+        length beyond the neighbour cells; ``where()`` (step and time) ends the message."""
         self._scan()
         n = self.fluid.n
         if self._nonfinite[None] > 0:
@@ -138,7 +144,7 @@ class HealthMonitor:
         if float(self._largest_h[None]) > self.max_smoothing_length:
             self.smoothing_length_failure(where)
 
-    def smoothing_length_failure(self, where: str) -> None:
+    def smoothing_length_failure(self, where: Where) -> None:
         """Raise the error of a smoothing length grown past the neighbour cells."""
         h = self._particle_state()["smoothing_length"]
         raise self.failure(
@@ -149,7 +155,7 @@ class HealthMonitor:
             where,
         )
 
-    def check_neighbour_lists(self, neighbourhood: FluidNeighbourhood, where: str) -> None:
+    def check_neighbour_lists(self, neighbourhood: FluidNeighbourhood, where: Where) -> None:
         """Raise if the longest neighbour list at the last build exceeds the lists' room."""
         most, room = neighbourhood.longest_list(), neighbourhood.lists.capacity
         if most > room:
@@ -163,7 +169,7 @@ class HealthMonitor:
                 where,
             )
 
-    def check_time_step(self, dt: float, courant_factor: float, where: str) -> None:
+    def check_time_step(self, dt: float, courant_factor: float, where: Where) -> None:
         """Raise if the time step ``dt`` (s) is not a positive number, naming the particles
         whose Courant limit (from the current sound speeds) is smallest."""
         if not np.isfinite(dt) or dt <= 0.0:
@@ -186,10 +192,10 @@ class HealthMonitor:
         quantity: str,
         badness: np.ndarray,
         offending: np.ndarray,
-        where: str,
+        where: Where,
         shown: int = 3,
     ) -> SimulationError:
-        """A :class:`SimulationError` saying ``what`` happened ``where``, naming the
+        """A :class:`SimulationError` saying ``what`` happened ``where()``, naming the
         ``shown`` worst offending particles (initial index, position, density, speed,
         smoothing length)."""
         ids = np.flatnonzero(offending)
@@ -205,4 +211,4 @@ class HealthMonitor:
                 f"|v| = {speed:.3g} m/s, h = {state['smoothing_length'][i]:.3g} m"
             )
         first = f"; first offending particle(s): {'; '.join(described)}" if described else ""
-        return SimulationError(f"{what} {where}{first}", quantity, tuple(int(i) for i in ids))
+        return SimulationError(f"{what} {where()}{first}", quantity, tuple(int(i) for i in ids))

@@ -34,7 +34,13 @@ from .particles import FluidParticles
 from .scheme import build_scheme
 from .smoothing_kernels import wendland_c2_pair
 from .snapshot import Snapshot
-from .time_integration import MidpointIntegrator, settling_damping
+from .time_integration import (
+    BAD_TIME_STEP,
+    TARGET_REACHED,
+    MidpointIntegrator,
+    arrival_time,
+    settling_damping,
+)
 from .walls import WallContext, build_walls
 
 
@@ -92,8 +98,6 @@ class Solver:
             real,
         )
 
-        self.time = 0.0
-        """Simulated time since gate removal, s (settling steps are not timed)."""
         self.step_count = 0
         """Steps taken, settling included (sets the Shepard schedule)."""
         self.gate_removed = False
@@ -120,7 +124,7 @@ class Solver:
         if self.neighbourhood.widest_smoothing_length > self.parameters.max_smoothing_length:
             self.check_health()  # the run has gone unstable: name the cause, not the lists
         self.neighbourhood.sort()
-        self.health.check_neighbour_lists(self.neighbourhood, self._where())
+        self.health.check_neighbour_lists(self.neighbourhood, self._where)
         self._mark_near_walls()
         self.update_equation_of_state()
 
@@ -352,27 +356,43 @@ class Solver:
             self.fluid.xsph_sum[i] = xsph
 
     # ------------------------------------------------------------- time loop
+    @property
+    def time(self) -> float:
+        """Simulated time since gate removal, s (settling steps are not timed). The clock
+        is kept on the device: reading it is one number read back."""
+        return self.integrator.clock
+
+    @time.setter
+    def time(self, time: float) -> None:
+        self.integrator.clock = time
+
     def time_step(self) -> float:
         """The step the stability rules allow in the current state, s (reduced on the
         device at the end of each step, so this is one number read back)."""
         return self.integrator.time_step()
 
-    def step(self, dt: float, damping: float = 0.0) -> None:
-        """Advance one midpoint step of ``dt`` seconds (``damping``: velocity share removed)."""
+    def step(self, dt: float | None = None, damping: float = 0.0) -> None:
+        """Advance one midpoint step (``damping``: velocity share removed) of ``dt``
+        seconds or, by default, of the stable step (:meth:`time_step`, taken on the
+        device: nothing is read back). Raises :class:`SimulationError` if the stable
+        step is not a positive number, ``ValueError`` if ``dt`` is not."""
+        if dt is not None and not (np.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"time step dt = {dt!r} s: give a positive number")
+        self._step(damping, dt=dt)
+
+    def _step(self, damping: float, dt: float | None = None, until: float | None = None) -> int:
+        # One step (see MidpointIntegrator.step), with the Shepard filter when it is due.
         if self.terms.shepard.due(self.step_count):
             self.refresh_neighbours()
             self.shepard_reinitialise()
-        self.integrator.step(dt, damping, self)
-        self.step_count += 1
-        if self.gate_removed:
-            self.time += dt
-
-    def _checked_time_step(self) -> float:
-        dt = self.time_step()
-        if not np.isfinite(dt) or dt <= 0.0:
+        outcome = self.integrator.step(self, damping, dt, until, timed=self.gate_removed)
+        if outcome == BAD_TIME_STEP:
             self.update_equation_of_state()  # sound speeds of the current densities
-            self.health.check_time_step(dt, self.config.scheme.courant_factor, self._where())
-        return dt
+            self.health.check_time_step(
+                self.time_step(), self.config.scheme.courant_factor, self._where
+            )
+        self.step_count += 1
+        return outcome
 
     def settle(
         self,
@@ -391,7 +411,7 @@ class Solver:
         stop = total if until is None else min(until, total)
         initial = self.config.scheme.settle_damping
         for k in range(self.settled_steps, stop):
-            self.step(self._checked_time_step(), settling_damping(k, total, initial))
+            self._step(settling_damping(k, total, initial))
             self.settled_steps = k + 1
             if (k + 1) % HEALTH_CHECK_INTERVAL == 0 or k + 1 == total:
                 self.check_health()
@@ -437,9 +457,9 @@ class Solver:
         if not self.gate_removed and self.state.is_gate.any():
             raise RuntimeError("remove_gate() before advancing the clock")
         taken = 0
-        while self.time < target_time - 1e-12 * max(1.0, target_time):
-            dt = min(self._checked_time_step(), target_time - self.time)
-            self.step(dt)
+        arrived = self.time >= arrival_time(target_time)
+        while not arrived:
+            arrived = self._step(0.0, until=target_time) == TARGET_REACHED
             taken += 1
             if self.step_count % HEALTH_CHECK_INTERVAL == 0:
                 self.check_health()
@@ -452,7 +472,7 @@ class Solver:
     def check_health(self) -> None:
         """Raise :class:`SimulationError` if the run went unstable (see
         :meth:`~taichi_sph.health.HealthMonitor.check`)."""
-        self.health.check(self._where())
+        self.health.check(self._where)
 
     def _where(self) -> str:
         return f"at step {self.step_count}, t = {self.time:.4f} s"
@@ -479,7 +499,7 @@ class Solver:
         self.gate_removed = bool(gate)
         self.fluid.restore(state)
         self.neighbourhood.restore(state)
-        self.health.check_neighbour_lists(self.neighbourhood, self._where())
+        self.health.check_neighbour_lists(self.neighbourhood, self._where)
         self.integrator.restore(state)
         for wall in self.walls:
             wall.restore(state)

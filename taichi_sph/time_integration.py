@@ -35,6 +35,19 @@ SHEPARD_TERM = PARTICLE_TERMS.index("shepard")
 HALF_DRIFT, FORCES_AND_KICK, RATES_AND_FINISH, STEP_DONE = 0, 1, 2, 3
 """The stages of a step, in order, and "none left" (what :meth:`MidpointIntegrator.step`
 resumes from after a re-sort)."""
+TARGET_REACHED = 4
+"""What a step returns when it finished and the clock reached the target it was given."""
+BAD_TIME_STEP = -1
+"""What a step returns, having done nothing, when the stable time step is not a positive
+number."""
+NO_TARGET = 1.0e300
+"""The target time of a step with none, s (finite: fast math may drop infinities)."""
+
+
+def arrival_time(target: float) -> float:
+    """The clock counts as at ``target`` (s) from this time on: a relative ``1e-12`` short
+    of it, against the round-off of a sum of steps."""
+    return target - 1e-12 * max(1.0, target)
 
 
 @ti.func
@@ -47,6 +60,20 @@ def half_step_smoothing_length(h, dt, density_rate, rho):
 def full_step_smoothing_length(h_half, dt, density_rate, rho_new):
     """``h^{n+1} = h^{n+1/2} / (1 + dt/4 D^{n+1} / rho^{n+1})``, m."""
     return h_half / (1.0 + 0.25 * dt * density_rate / rho_new)
+
+
+@ti.func
+def positive_finite(x, real: ti.template()):
+    """True if ``x`` (of type ``real``) is a positive, finite number, read from its bits:
+    fast math may fold a test for NaN or infinity away."""
+    ok = False
+    if ti.static(real == ti.f64):
+        bits = ti.bit_cast(x, ti.i64)
+        ok = bits > 0 and (bits >> 52) < 0x7FF
+    else:
+        bits = ti.bit_cast(x, ti.i32)
+        ok = bits > 0 and (bits >> 23) < 0xFF
+    return ok
 
 
 @ti.func
@@ -111,15 +138,17 @@ class PairPasses(Protocol):
 
 @ti.data_oriented
 class MidpointIntegrator:
-    """The midpoint scheme's stages over the fluid particles, and the time step they
-    leave for the next step (reduced on the device at the end of each step).
+    """The midpoint scheme's stages over the fluid particles, the time step they leave
+    for the next step and the clock, all kept on the device.
 
     A step is one kernel launch of its three stages (half drift; forces and kick;
-    rates and finish). Each stage ends with the device's decision whether the
-    neighbour lists are due; once they are, the later stages' loops run over no
-    particles and the launch returns the stage to resume from after the re-sort. So
-    a step that needs no re-sort reads back one number (the stage) besides the next
-    ``dt``; one that does is launched again from there.
+    rates and finish). It takes the step the stability rules allowed at the end of the
+    last one (at most what is left to a target time), or a given one. Each stage ends
+    with the device's decision whether the neighbour lists are due; once they are, the
+    later stages' loops run over no particles and the launch returns the stage to
+    resume from after the re-sort. So a step that needs no re-sort reads back one
+    number (the stage, or whether the clock reached the target); one that does is
+    launched again from there.
     """
 
     def __init__(
@@ -132,7 +161,12 @@ class MidpointIntegrator:
         """``g`` for the budget's potential energy, m s-2."""
         self.neighbourhood = neighbourhood
         self.terms = terms
+        self.real = real
         self._time_step = ti.field(real, ())
+        self._clock = ti.field(ti.f64, ())
+        """Simulated time, s (advanced by steps that are timed)."""
+        self._dt = ti.field(ti.f64, ())
+        """The current step's ``dt``, s (the kernel's stages take it in ``real``)."""
         self._live = ti.field(ti.i32, ())
         """1 while the current stage may run (the lists are current), else 0."""
         self._stopped_at = ti.field(ti.i32, ())
@@ -144,12 +178,39 @@ class MidpointIntegrator:
         self._advection_velocity_from_xsph()
         self._compute_time_step()
 
-    def step(self, dt: float, damping: float, passes: PairPasses) -> None:
-        """One step of ``dt`` (``damping``: share of the velocity removed)."""
-        stage = self._step_from(passes, HALF_DRIFT, dt, damping)
-        while stage != STEP_DONE:
+    def step(
+        self,
+        passes: PairPasses,
+        damping: float = 0.0,
+        dt: float | None = None,
+        until: float | None = None,
+        timed: bool = True,
+    ) -> int:
+        """One step (``damping``: share of the velocity removed) of ``dt`` seconds or, by
+        default, of the stable step, at most what is left to ``until`` (s). A ``timed``
+        step advances the clock. Returns ``STEP_DONE``, ``TARGET_REACHED`` (the clock
+        reached ``until``) or ``BAD_TIME_STEP`` (nothing done)."""
+        args = (
+            0.0 if dt is None else dt,
+            NO_TARGET if until is None else until,
+            NO_TARGET if until is None else arrival_time(until),
+            int(timed),
+            damping,
+        )
+        stage = self._step_from(passes, HALF_DRIFT, *args)
+        while stage in (FORCES_AND_KICK, RATES_AND_FINISH):
             passes.rebuild_neighbours()
-            stage = self._step_from(passes, stage, dt, damping)
+            stage = self._step_from(passes, stage, *args)
+        return stage
+
+    @property
+    def clock(self) -> float:
+        """Simulated time, s (one number read back)."""
+        return float(self._clock[None])
+
+    @clock.setter
+    def clock(self, time: float) -> None:
+        self._clock[None] = time
 
     def time_step(self) -> float:
         """The step the stability rules allow in the current state, s."""
@@ -164,23 +225,59 @@ class MidpointIntegrator:
         self._time_step[None] = float(state["time_step"])
 
     @ti.kernel
-    def _step_from(self, passes: ti.template(), start: ti.i32, dt: float, damping: float) -> ti.i32:
+    def _step_from(
+        self,
+        passes: ti.template(),
+        start: ti.i32,
+        given_dt: ti.f64,
+        target: ti.f64,
+        arrival: ti.f64,
+        timed: ti.i32,
+        damping: float,
+    ) -> ti.i32:
         # The stages from `start` on, each while the lists are current; returns the
-        # stage they fell due before (STEP_DONE: none).
+        # stage they fell due before, or once the step is done STEP_DONE, or
+        # TARGET_REACHED when the clock reached `arrival` (arrival_time(target)).
         self._live[None] = 0
         self._stopped_at[None] = STEP_DONE
-        self._open(start, HALF_DRIFT)
+        first = start
+        if start == HALF_DRIFT:
+            first = self._choose_time_step(given_dt, target)
+        dt = ti.cast(self._dt[None], self.real)
+        self._open(first, HALF_DRIFT)
         self._half_drift(dt, self._live[None])
         self.neighbourhood.decide_sort()
-        self._open(start, FORCES_AND_KICK)
+        self._open(first, FORCES_AND_KICK)
         passes.force_pass(self._live[None])
         self._kick_and_drift(dt, damping, self._live[None])
         self.neighbourhood.decide_sort()
-        self._open(start, RATES_AND_FINISH)
+        self._open(first, RATES_AND_FINISH)
         passes.density_rate_pass(self._live[None])
         self._finish(dt, self._live[None])
         self.neighbourhood.decide_sort()
-        return self._stopped_at[None]
+        outcome = self._stopped_at[None]
+        if self._live[None] == 1:  # the step finished in this launch
+            if timed:
+                self._clock[None] += self._dt[None]
+            if self._clock[None] >= arrival:
+                outcome = TARGET_REACHED
+        return outcome
+
+    @ti.func
+    def _choose_time_step(self, given_dt, target):
+        # The step's dt: the given one, or the stable step at most the time left to the
+        # target. Returns the stage to start from: HALF_DRIFT, or none if the stable
+        # step is not a positive number (then the step returns BAD_TIME_STEP).
+        first = HALF_DRIFT
+        dt = given_dt
+        if given_dt <= 0.0:
+            stable = self._time_step[None]
+            dt = ti.min(ti.cast(stable, ti.f64), target - self._clock[None])
+            if not positive_finite(stable, self.real):
+                first = STEP_DONE
+                self._stopped_at[None] = BAD_TIME_STEP
+        self._dt[None] = dt
+        return first
 
     @ti.func
     def _open(self, start, stage):

@@ -116,14 +116,15 @@ def test_a_failed_run_saves_its_last_good_state(tmp_path, monkeypatch):
     # A NaN injected at step 430 is caught by the check at the end of settling
     # (step 450); the last passed check was at step 400.
     config = TINY.replace(scheme={"settle_steps": 450})
-    original = Solver.step
+    original = Solver._step
 
-    def step_then_spoil(self, dt, damping=0.0):
-        original(self, dt, damping)
+    def step_then_spoil(self, damping, dt=None, until=None):
+        outcome = original(self, damping, dt, until)
         if self.step_count == 430:
             self.fluid.velocity[5] = (np.nan, 0.0)
+        return outcome
 
-    monkeypatch.setattr(Solver, "step", step_then_spoil)
+    monkeypatch.setattr(Solver, "_step", step_then_spoil)
     folder = tmp_path / "run.nc.checkpoint"
     result = run(config, checkpoints=CheckpointPolicy(folder, CheckpointConfig(every_steps=0)))
     assert result.status.startswith("failed: 1 particle(s) with NaN/inf state at step 450")

@@ -13,7 +13,14 @@ import pytest
 
 from taichi_sph.particles import FluidParticles
 from taichi_sph.solver import Solver
-from taichi_sph.time_integration import FORCES_AND_KICK, HALF_DRIFT, RATES_AND_FINISH, STEP_DONE
+from taichi_sph.time_integration import (
+    FORCES_AND_KICK,
+    HALF_DRIFT,
+    NO_TARGET,
+    RATES_AND_FINISH,
+    STEP_DONE,
+    TARGET_REACHED,
+)
 
 from .test_bitwise_golden import RUN_SECONDS, variant_config
 
@@ -43,9 +50,9 @@ def test_a_launch_with_no_stage_left_changes_nothing(variant):
     solver = Solver(variant_config(variant, "f64", 1))
     solver.remove_gate()
     for _ in range(5):
-        solver.step(solver.time_step())
+        solver.step()
     before = everything(solver)
-    stage = solver.integrator._step_from(solver, STEP_DONE, solver.time_step(), 0.0)
+    stage = solver.integrator._step_from(solver, STEP_DONE, 0.0, NO_TARGET, NO_TARGET, 1, 0.0)
     assert stage == STEP_DONE
     after = everything(solver)
     changed = [k for k in before if before[k].tobytes() != after[k].tobytes()]
@@ -60,9 +67,9 @@ def test_the_golden_runs_resume_steps_from_both_later_stages(variant):
     launches = collections.Counter()
     launch = solver.integrator._step_from
 
-    def counted(passes, start, dt, damping):
-        stage = launch(passes, start, dt, damping)
-        launches[start, stage] += 1
+    def counted(passes, start, *args):
+        stage = launch(passes, start, *args)
+        launches[start, stage if stage != TARGET_REACHED else STEP_DONE] += 1
         return stage
 
     solver.integrator._step_from = counted
