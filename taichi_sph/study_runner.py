@@ -23,7 +23,13 @@ from .checkpoint import discard, folder_for
 from .errors import ConfigError
 from .interruption import INTERRUPTED, StopRequest
 from .locking import exclusive
-from .preflight import check_writable_folder, cores, remove_stale_temporaries
+from .preflight import (
+    available_memory,
+    check_writable_folder,
+    cores,
+    remove_stale_temporaries,
+    runs_at_a_time,
+)
 from .progress import StudyProgress
 from .study_dataset import OTHER_CONFIGURATION, run_file_problem, write_study_dataset
 from .study_file import Study, StudyPoint, load_study
@@ -275,6 +281,11 @@ def run_study(
 ) -> Path:
     """Run every point of a study and write ``OUT/runs/<run_id>.nc`` and ``OUT/study.nc``.
 
+    ``workers`` local runs go at a time, each with the cores shared out among them as
+    threads; by default (``None``) one per core, as many as there are runs to do and as
+    the memory holds (:func:`~taichi_sph.preflight.runs_at_a_time`); with a
+    ``scheduler``, 1 (the cluster sets the pace) unless given.
+
     Completed run files of the same configuration are kept (resume) unless ``force``;
     other runs continue from their checkpoints in ``OUT/runs/<run_id>.nc.checkpoint/``
     (local runs only: dask workers need no shared disk, so they do not checkpoint).
@@ -287,7 +298,6 @@ def run_study(
     """
     study = load_study(name_or_path)
     out_dir = Path(out) if out is not None else Path("results") / study.name
-    workers = max(1, min(workers or 1, len(study.points)))
     runs_dir = out_dir / "runs"
     try:
         runs_dir.mkdir(parents=True, exist_ok=True)
@@ -307,13 +317,12 @@ def _run_study_locked(
     study: Study,
     out_dir: Path,
     runs_dir: Path,
-    workers: int,
+    workers: int | None,
     scheduler: str | None,
     force: bool,
     stop: StopRequest | None,
     reporter: StudyProgress,
 ) -> Path:
-    threads = max(1, cores() // workers)
     with exclusive(out_dir / STUDY_LOCK, f"study folder {out_dir}") as takeover:
         if takeover is not None:
             reporter.note(takeover)
@@ -326,8 +335,19 @@ def _run_study_locked(
         client = _dask_client(scheduler) if scheduler is not None else None
         try:
             todo = _points_to_run(study, runs_dir, force, reporter)
+            if workers is None:
+                chosen = 1
+                if scheduler is None:
+                    chosen = runs_at_a_time([p.config for p in todo], cores(), available_memory())
+            else:
+                chosen = max(1, min(workers, len(todo)))
+            threads = max(1, cores() // chosen)
+            if todo:
+                reporter.note(
+                    f"{len(todo)} run(s) to do, {chosen} at a time, {threads} thread(s) each"
+                )
             failures, unplaced = _run_points(
-                todo, workers, threads, client, runs_dir, not force, stop, reporter
+                todo, chosen, threads, client, runs_dir, not force, stop, reporter
             )
         finally:
             if client is not None:

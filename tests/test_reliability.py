@@ -252,7 +252,8 @@ def test_a_result_that_cannot_be_placed_halts_the_study_and_keeps_the_rest(tmp_p
     path = study_file(tmp_path, TINY_STUDY, '"case.nx" = [40, 60]')
     out = tmp_path / "out"
     (out / "runs" / RUN).mkdir(parents=True)  # a folder where the first run file goes
-    assert main(["study", str(path), "--out", str(out), "--quiet"]) == 1
+    # one run at a time, so the second has not started when the first cannot be placed
+    assert main(["study", str(path), "--out", str(out), "--quiet", "--workers", "1"]) == 1
     line = one_line(capsys.readouterr().err)
     assert f"cannot place the result of {RUN[:-3]}" in line and "no further run" in line
     ds = open_study(out)

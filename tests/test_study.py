@@ -17,6 +17,7 @@ import xarray as xr
 from taichi_sph.checkpoint import folder_for, step_files
 from taichi_sph.cli import main
 from taichi_sph.config import ConfigError, SimulationConfig
+from taichi_sph.preflight import available_memory, cores, memory_estimate, runs_at_a_time
 from taichi_sph.result_dataset import write_dataset
 from taichi_sph.simulation import run
 from taichi_sph.study import (
@@ -78,6 +79,28 @@ def test_other_swept_fields_appear_in_the_run_id(tmp_path):
         "lock-exchange_s0.910_nx40_dh1.00_xsph_eps0",
         "lock-exchange_s0.910_nx40_dh1.00_xsph_eps0.5",
     ]
+
+
+def test_by_default_one_run_per_core_as_many_as_there_are_runs_and_the_memory_holds():
+    configs = [SimulationConfig().replace(case={"nx": nx}) for nx in (40, 60, 80)]
+    largest = memory_estimate(configs[-1])
+    assert memory_estimate(configs[0]) < largest
+    assert runs_at_a_time(configs, cores=2, available=10 * largest) == 2
+    assert runs_at_a_time(configs, cores=8, available=10 * largest) == 3
+    assert runs_at_a_time(configs, cores=8, available=2.5 * largest) == 2
+    assert runs_at_a_time(configs, cores=8, available=0.5 * largest) == 1
+    assert runs_at_a_time([], cores=8, available=largest) == 1
+
+
+def test_a_study_says_how_many_runs_go_at_a_time(tmp_path, capsys):
+    path = tiny_study(tmp_path, '"case.nx" = [40, 60]')
+    todo = [point.config for point in load_study(path).points]
+    chosen = runs_at_a_time(todo, cores(), available_memory())
+    assert main(["study", str(path), "--out", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err
+    assert f"2 run(s) to do, {chosen} at a time, {cores() // chosen} thread(s) each" in err
+    assert main(["study", str(path), "--out", str(tmp_path / "out"), "--workers", "3"]) == 0
+    assert "run(s) to do" not in capsys.readouterr().err  # both done: nothing to share out
 
 
 def test_runs_of_different_resolutions_combine_on_shared_coordinates(tmp_path):
@@ -257,7 +280,10 @@ def test_sigterm_stops_the_study_and_a_rerun_continues_bit_for_bit(tmp_path, cap
     out = tmp_path / "out"
     first = out / "runs" / "lock-exchange_s0.910_nx40_dh1.00.nc"
     process = subprocess.Popen(
-        [sys.executable, "-m", "taichi_sph.cli", "study", str(path), "--out", str(out), "--quiet"],
+        [
+            *(sys.executable, "-m", "taichi_sph.cli", "study", str(path)),
+            *("--out", str(out), "--quiet", "--workers", "1"),
+        ],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
@@ -276,7 +302,7 @@ def test_sigterm_stops_the_study_and_a_rerun_continues_bit_for_bit(tmp_path, cap
     assert status.sel(resolution=40) == "interrupted"
     assert status.sel(resolution=60) == "interrupted (not started)"
     capsys.readouterr()
-    assert main(["study", str(path), "--out", str(out)]) == 0
+    assert main(["study", str(path), "--out", str(out), "--workers", "1"]) == 0
     assert f"completed (resumed from step {checkpoint_step})" in capsys.readouterr().err
     assert (open_study(out).status == "completed").all()
     assert not folder_for(first).exists()

@@ -23,7 +23,13 @@ def add_parser(commands) -> None:
     study.add_argument(
         "--out", type=Path, default=None, help="study directory (default results/<study name>)"
     )
-    study.add_argument("--workers", type=int, default=1, help="runs at a time (default 1)")
+    study.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="runs at a time, sharing the cores as threads (default: one per core, as many "
+        "as there are runs and the memory holds; 1 with --scheduler)",
+    )
     study.add_argument(
         "--scheduler",
         default=None,
@@ -70,7 +76,7 @@ def command(args: argparse.Namespace) -> int:
         return _study_list()
     if args.target == "show":
         return _study_show(args.name)
-    if args.workers < 1:
+    if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     study = load_study(args.target)
     out = args.out if args.out is not None else Path("results") / study.name
