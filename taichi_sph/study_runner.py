@@ -343,9 +343,8 @@ def _run_study_locked(
                 chosen = max(1, min(workers, len(todo)))
             threads = max(1, cores() // chosen)
             if todo:
-                reporter.note(
-                    f"{len(todo)} run(s) to do, {chosen} at a time, {threads} thread(s) each"
-                )
+                pace = f"on {scheduler}" if client is not None else f"{chosen} at a time"
+                reporter.note(f"{len(todo)} run(s) to do, {pace}, {threads} thread(s) each")
             failures, unplaced = _run_points(
                 todo, chosen, threads, client, runs_dir, not force, stop, reporter
             )
