@@ -381,18 +381,24 @@ class Solver:
         self._step(damping, dt=dt)
 
     def _step(self, damping: float, dt: float | None = None, until: float | None = None) -> int:
-        # One step (see MidpointIntegrator.step), with the Shepard filter when it is due.
+        # One step (see MidpointIntegrator.step), with the Shepard filter when it is due
+        # (the stable step checked first, so that a collapse names the unfiltered state).
         if self.terms.shepard.due(self.step_count):
+            if dt is None:
+                self._check_time_step(self.time_step())
             self.refresh_neighbours()
             self.shepard_reinitialise()
         outcome = self.integrator.step(self, damping, dt, until, timed=self.gate_removed)
         if outcome == BAD_TIME_STEP:
-            self.update_equation_of_state()  # sound speeds of the current densities
-            self.health.check_time_step(
-                self.time_step(), self.config.scheme.courant_factor, self._where
-            )
+            self._check_time_step(self.time_step())
         self.step_count += 1
         return outcome
+
+    def _check_time_step(self, dt: float) -> None:
+        # SimulationError if the stable step dt (s) is not a positive number.
+        if not (np.isfinite(dt) and dt > 0.0):
+            self.update_equation_of_state()  # sound speeds of the current densities
+            self.health.check_time_step(dt, self.config.scheme.courant_factor, self._where)
 
     def settle(
         self,

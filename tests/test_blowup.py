@@ -112,6 +112,29 @@ def test_a_collapsing_time_step_names_the_particle(solver):
     assert failure.value.reason.startswith("time step collapsed to 0.0 s at step 1")
 
 
+def test_a_collapse_before_a_shepard_step_is_caught_before_the_filter(solver):
+    # The step is chosen on the device, but before a Shepard step the host checks the
+    # stable step first: the error then describes the state the collapse came from,
+    # not densities the filter has already changed.
+    state = solver.save_state()
+    interval = solver.terms.shepard.interval
+    assert interval > 0
+    try:
+        particle, _ = spoil(solver, "smoothing_length", 0.0)
+        solver.step_count = 2 * interval - 1  # the next step's stable dt collapses; the
+        solver.step()  # one after is filtered
+        densities = solver.fluid.density.to_numpy()
+        with pytest.raises(SimulationError) as failure:
+            solver.step()
+        after = solver.fluid.density.to_numpy()
+    finally:
+        solver.restore_state(state)
+    assert failure.value.quantity == "time_step"
+    assert failure.value.particles[0] == particle
+    assert f"time step collapsed to 0.0 s at step {2 * interval}" in failure.value.reason
+    assert np.array_equal(after, densities)
+
+
 def test_a_failed_run_saves_its_last_good_state(tmp_path, monkeypatch):
     # A NaN injected at step 430 is caught by the check at the end of settling
     # (step 450); the last passed check was at step 400.
