@@ -96,6 +96,7 @@ def _measure(
 
     import taichi as ti
 
+    from . import runtime
     from .config import CaseConfig, RuntimeConfig, SimulationConfig, scheme_preset
     from .solver import Solver
 
@@ -123,6 +124,9 @@ def _measure(
         return time.perf_counter() - start, solver.time - began
 
     _, cold = build_and_step()
+    # a second run, as a new process would start it: the first solver's fields freed (so
+    # the peak memory is one solver's), its kernels from the offline cache
+    runtime.reset()
     solver, warm = build_and_step()
     for _ in range(warmup):
         solver.step()

@@ -69,6 +69,15 @@ def init(runtime: RuntimeConfig) -> None:
     _active = runtime
 
 
+def reset() -> None:
+    """Stop the Taichi runtime, freeing every field (Taichi frees a field only so); the
+    next :func:`init` starts it afresh, its kernels from the offline cache."""
+    global _active
+    if _active is not None:
+        ti.reset()
+        _active = None
+
+
 def active() -> RuntimeConfig | None:
     """The runtime configuration in force, if Taichi is initialised."""
     return _active

@@ -39,3 +39,23 @@ def test_unknown_runtime_values_are_config_errors():
         RuntimeConfig(precision="f16")
     with pytest.raises(ConfigError, match="threads"):
         RuntimeConfig(threads=0)
+
+
+def test_a_reset_frees_the_fields_and_the_next_solver_starts_taichi_again():
+    # the bench frees its first solver so (its peak memory is then one solver's)
+    import taichi as ti
+
+    from taichi_sph.solver import Solver
+
+    from .helpers import small_config
+
+    config = small_config()
+    first = Solver(config)
+    first.step()
+    runtime.reset()
+    assert runtime.active() is None
+    assert ti.lang.impl.get_runtime().prog is None
+    second = Solver(config)
+    second.step()
+    assert runtime.active() == config.runtime
+    assert second.step_count == 1
