@@ -335,12 +335,7 @@ def _run_study_locked(
         client = _dask_client(scheduler) if scheduler is not None else None
         try:
             todo = _points_to_run(study, runs_dir, force, reporter)
-            if workers is None:
-                chosen = 1
-                if scheduler is None:
-                    chosen = runs_at_a_time([p.config for p in todo], cores(), available_memory())
-            else:
-                chosen = max(1, min(workers, len(todo)))
+            chosen = _workers_for(todo, workers, scheduler)
             threads = max(1, cores() // chosen)
             if todo:
                 pace = f"on {scheduler}" if client is not None else f"{chosen} at a time"
@@ -355,6 +350,16 @@ def _run_study_locked(
     if unplaced is not None:
         raise unplaced
     return path
+
+
+def _workers_for(todo: list[StudyPoint], workers: int | None, scheduler: str | None) -> int:
+    """Runs at a time: ``workers`` (at most one per run), or by default one per core as
+    the memory allows (:func:`~taichi_sph.preflight.runs_at_a_time`), 1 with a scheduler."""
+    if workers is not None:
+        return max(1, min(workers, len(todo)))
+    if scheduler is not None:
+        return 1
+    return runs_at_a_time([p.config for p in todo], cores(), available_memory())
 
 
 def _points_to_run(

@@ -32,8 +32,8 @@ def advance_with_host_clock(solver: Solver, target: float) -> int:
     return taken
 
 
-def fluid_bits(solver: Solver) -> dict[str, bytes]:
-    """The fluid's state, bit for bit."""
+def state_bits(solver: Solver) -> dict[str, bytes]:
+    """The solver's checkpoint state, bit for bit."""
     return {name: values.tobytes() for name, values in solver.save_state().items()}
 
 
@@ -49,7 +49,7 @@ def test_the_device_clock_takes_the_host_clocks_steps_to_each_output_time(precis
         assert taken == advance_with_host_clock(host, target)
         assert taken > 1 and stable > 0
         assert device.time == host.time == target
-        assert fluid_bits(device) == fluid_bits(host)
+        assert state_bits(device) == state_bits(host)
     # a target the clock is already at takes no step
     assert device.advance_to(OUTPUT_TIMES[-1]) == 0
 
