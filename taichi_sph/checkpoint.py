@@ -85,13 +85,15 @@ def step_path(folder: Path, step: int) -> Path:
 
 
 def step_files(folder: Path) -> list[Path]:
-    """Periodic checkpoint files in ``folder``, oldest first."""
-    if not folder.is_dir():
+    """Periodic checkpoint files in ``folder``, oldest first (none if there is no such
+    folder, also one that another process removed while it was being read: a run's
+    start makes and removes it to test that it can write there)."""
+    try:
+        entries = list(folder.iterdir())
+    except (FileNotFoundError, NotADirectoryError):
         return []
     found = [
-        (int(m.group(1)), p)
-        for p in folder.iterdir()
-        if (m := _STEP_FILE.match(p.name)) and p.is_file()
+        (int(m.group(1)), p) for p in entries if (m := _STEP_FILE.match(p.name)) and p.is_file()
     ]
     return [p for _, p in sorted(found)]
 

@@ -133,3 +133,11 @@ def test_a_checkpoint_of_another_version_is_refused():
     assert checkpoint.package_version == "0.3.1" and checkpoint.step == 90
     with pytest.raises(ConfigError, match="written by taichi-sph 0.3.1"):
         check_resumable(checkpoint, TINY)
+
+
+def test_a_folder_that_is_gone_or_a_file_holds_no_checkpoints(tmp_path):
+    # a run's start makes and removes its checkpoint folder (the write test): a reader
+    # polling it meanwhile finds nothing, and no error
+    assert step_files(tmp_path / "gone") == []
+    (tmp_path / "a-file").write_text("")
+    assert step_files(tmp_path / "a-file") == []
