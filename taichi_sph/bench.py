@@ -168,7 +168,7 @@ def _measure(
         peak_memory_bytes=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
         arch=arch,
         precision=precision,
-        threads=threads if threads is not None else (os.cpu_count() or 1),
+        threads=(runtime.active() or config.runtime).threads or (os.cpu_count() or 1),
         repeats=rates,
     )
 

@@ -156,7 +156,8 @@ class RuntimeConfig:
     precision:
         ``"f32"`` (default) or ``"f64"`` for every real field.
     threads:
-        CPU threads; ``None`` uses every core.
+        CPU threads; ``None``: one per ``runtime.PARTICLES_PER_THREAD`` (2,000) fluid
+        particles, at most every core (small runs are faster on fewer threads).
     offline_cache:
         Keep compiled kernels on disk across processes.
     """

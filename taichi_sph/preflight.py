@@ -13,6 +13,7 @@ from .config import SimulationConfig
 from .errors import ConfigError
 from .neighbour_grid import LIST_ROOM, LIST_SKIN
 from .parameters import SMOOTHING_LENGTH_HEADROOM
+from .runtime import cores
 
 REAL_FIELDS_PER_PARTICLE = 39
 """Real numbers the solver keeps per fluid particle: ``FluidParticles``' fields and
@@ -52,14 +53,6 @@ def available_memory() -> float:
     except OSError:
         pass
     return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-
-
-def cores() -> int:
-    """CPU cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:
-        return os.cpu_count() or 1
 
 
 def runs_at_a_time(configs: list[SimulationConfig], cores: int, available: float) -> int:

@@ -269,8 +269,9 @@ CASE_PROPERTIES = ("density_ratio", "lock_depth", "nz", "particle_spacing")
 def config_attributes(config: SimulationConfig, parameters: Parameters) -> dict:
     """Global attributes: the whole configuration as JSON (``run_config_json``), every
     scalar field of every section by name (the names of case and scheme as ``case``
-    and ``scheme``; booleans as 0/1; ``threads`` 0 for all cores), but the wall knobs
-    that the run's walls do not read, then :data:`CASE_PROPERTIES` and
+    and ``scheme``; booleans as 0/1; ``threads`` 0 where the run chose them,
+    :func:`~taichi_sph.runtime.default_threads`), but the wall knobs that the run's
+    walls do not read, then :data:`CASE_PROPERTIES` and
     :data:`DERIVED_ATTRIBUTES`. Fields that are ``None`` or lists are in the JSON only.
     """
     attrs: dict = {

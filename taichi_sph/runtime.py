@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import os
 
@@ -13,6 +14,28 @@ from .errors import ArchUnavailable
 
 _ARCHES = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
 _active: RuntimeConfig | None = None
+
+PARTICLES_PER_THREAD = 2000
+"""Fluid particles per CPU thread when a run asks for none (``RuntimeConfig.threads``
+``None``): each parallel loop costs a fixed 40-90 us to hand out and wait for, so a
+small run is faster on fewer threads. On the project's 2-core VM one thread took 0.5-0.7
+of two threads' time per step at 100 x 10 (1,000 particles), 0.74-1.06 at 150 x 15
+(2,250), and 1.06-1.49 from 200 x 20 (4,000) on (docs/performance.md, "Version
+0.7.4")."""
+
+
+def cores() -> int:
+    """CPU cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def default_threads(fluid_particles: int, available: int) -> int:
+    """CPU threads for a run of ``fluid_particles`` when none is asked: one per
+    :data:`PARTICLES_PER_THREAD`, at least 1 and at most ``available``."""
+    return max(1, min(available, fluid_particles // PARTICLES_PER_THREAD))
 
 
 def _banner_asked() -> bool:
@@ -37,13 +60,17 @@ def serial_loops() -> bool:
     return cfg.arch in (ti.x64, ti.arm64) and cfg.cpu_max_num_threads == 1
 
 
-def init(runtime: RuntimeConfig) -> None:
+def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     """Start (or restart, if the settings changed) the Taichi runtime.
 
+    With ``threads`` unset, a CPU run of ``fluid_particles`` gets
+    :func:`default_threads` of them, and a call that gives no count every core.
     Restarting frees every field allocated before, so callers build their
     solver after this call.
     """
     global _active
+    if runtime.threads is None and runtime.arch == "cpu" and fluid_particles is not None:
+        runtime = dataclasses.replace(runtime, threads=default_threads(fluid_particles, cores()))
     if _active == runtime:
         return
     options: dict = {
@@ -79,5 +106,6 @@ def reset() -> None:
 
 
 def active() -> RuntimeConfig | None:
-    """The runtime configuration in force, if Taichi is initialised."""
+    """The runtime configuration in force, if Taichi is initialised (``threads`` as
+    chosen by :func:`init`)."""
     return _active

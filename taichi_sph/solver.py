@@ -50,11 +50,12 @@ class Solver:
     an :class:`InitialState` of its own).
 
     Creating a solver initialises Taichi for ``config.runtime`` (restarting it,
-    and freeing older solvers' fields, if the runtime settings differ).
+    and freeing older solvers' fields, if the runtime settings differ; with
+    ``threads`` unset, on :func:`runtime.default_threads` for its fluid particles).
     """
 
     def __init__(self, config: SimulationConfig, state: InitialState | None = None) -> None:
-        runtime.init(config.runtime)
+        runtime.init(config.runtime, config.case.nx * config.case.nz)
         self.config = config
         self.budget = config.output.energy_budget
         """Keep the force terms' accelerations apart for the energy budget."""

@@ -1,5 +1,6 @@
 """Taichi starts only when asked, in one place, on the requested arch or not at all."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -57,5 +58,28 @@ def test_a_reset_frees_the_fields_and_the_next_solver_starts_taichi_again():
     assert ti.lang.impl.get_runtime().prog is None
     second = Solver(config)
     second.step()
-    assert runtime.active() == config.runtime
+    assert runtime.active() == dataclasses.replace(config.runtime, threads=1)  # small: 1 thread
     assert second.step_count == 1
+
+
+def test_a_run_that_asks_no_threads_gets_one_per_2000_fluid_particles_at_most_every_core():
+    assert runtime.default_threads(0, 2) == 1
+    assert runtime.default_threads(3999, 2) == 1
+    assert runtime.default_threads(4000, 2) == 2
+    assert runtime.default_threads(10**6, 2) == 2
+    assert runtime.default_threads(10_000, 16) == 5
+    assert runtime.default_threads(10**6, 1) == 1
+
+
+def test_a_small_solver_runs_serially_unless_threads_are_asked():
+    # one thread, so serial loops (runtime.serial_loops); an asked thread count is kept
+    from taichi_sph.solver import Solver
+
+    from .helpers import small_config
+
+    config = small_config()
+    assert config.runtime.threads is None and config.case.nx * config.case.nz < 2000
+    Solver(config)
+    assert runtime.active().threads == 1 and runtime.serial_loops()
+    Solver(config.replace(runtime={"threads": 2}))
+    assert runtime.active().threads == 2 and not runtime.serial_loops()

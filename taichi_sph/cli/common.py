@@ -50,7 +50,12 @@ def add_runtime_options(parser: argparse.ArgumentParser) -> None:
     defaults = RuntimeConfig()
     parser.add_argument("--arch", choices=ARCHES, default=defaults.arch)
     parser.add_argument("--precision", choices=PRECISIONS, default=defaults.precision)
-    parser.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="CPU threads (default: one per 2,000 fluid particles, at most all cores)",
+    )
 
 
 def check_writable(path: Path) -> None:
