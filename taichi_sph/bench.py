@@ -128,6 +128,7 @@ def _measure(
     # the peak memory is one solver's), its kernels from the offline cache
     runtime.reset()
     solver, warm = build_and_step()
+    solver_threads = runtime.active().threads or (os.cpu_count() or 1)  # None: not a CPU run
     for _ in range(warmup):
         solver.step()
     warmed_up = solver.save_state()
@@ -168,7 +169,7 @@ def _measure(
         peak_memory_bytes=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
         arch=arch,
         precision=precision,
-        threads=(runtime.active() or config.runtime).threads or (os.cpu_count() or 1),
+        threads=solver_threads,
         repeats=rates,
     )
 
