@@ -137,9 +137,9 @@ def _measure(
         steps = max(10, math.ceil(window / (probe / 20)))
     sort, rebuilds = solver.neighbourhood.sort, []
 
-    def counted_sort() -> None:
+    def counted_sort(then: object | None = None) -> None:
         rebuilds.append(solver.step_count)
-        sort()
+        sort(then)
 
     solver.neighbourhood.sort = counted_sort
     windows = [timed(steps) for _ in range(repeats)]

@@ -177,6 +177,11 @@ class NeighbourGrid:
         order), unless some particle crossed more than one cell: then, and for a
         new set of particles, the serial placement runs (the reference order).
         """
+        self.place(position, n, moved)
+
+    @ti.func
+    def place(self, position: ti.template(), n, moved):
+        """The loops of :meth:`sort`, for a kernel that does more."""
         self.drift[None] = 0.0
         self.jumped[None] = 1 - moved
         ti.loop_config(serialize=ti.static(serial_loops()))
@@ -295,6 +300,11 @@ class NeighbourList:
     def rebuild(self, grid: ti.template(), radius: float):
         """The lists of :meth:`build` again, from the positions it was given (the grid
         search widened by the grid's drift)."""
+        self.list_within(grid, radius)
+
+    @ti.func
+    def list_within(self, grid: ti.template(), radius):
+        """The loops of :meth:`rebuild`, for a kernel that does more."""
         self.most[None] = 0
         self.fullest[None] = self.n
         ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
@@ -317,6 +327,18 @@ class NeighbourList:
         for i in range(self.n):
             if self.count[i] == self.most[None]:
                 ti.atomic_min(self.fullest[None], i)
+
+
+@ti.data_oriented
+class _NothingAfterListing:
+    """``then`` of :meth:`FluidNeighbourhood.sort` when nothing follows the listing."""
+
+    @ti.func
+    def after_listing(self):
+        pass
+
+
+_NOTHING = _NothingAfterListing()
 
 
 @ti.data_oriented
@@ -424,16 +446,28 @@ class FluidNeighbourhood:
         """What the last :meth:`decide_sort` found (one number read back)."""
         return bool(self.sort_due[None])
 
-    def sort(self) -> None:
+    def sort(self, then: object | None = None) -> None:
         """Sort the particles into their cells (reordering every carried field) and list
-        every particle's neighbours within the widest support plus the skin."""
-        self.grid.sort(self.fluid.position, self.fluid.n, self._sorted)
+        every particle's neighbours within the widest support plus the skin; then, in
+        the same launch, ``then.after_listing()`` (a ``@ti.func``) if given."""
+        radius = self.list_radius_for(self.widest_h[None])
+        self._sort_and_list(int(self._sorted), radius, then if then is not None else _NOTHING)
         self._sorted = True
-        self.fluid.reorder(self.grid.order)
-        self.fluid.clear_displacement()
-        self.list_radius = self.list_radius_for(self.widest_h[None])
+
+    @ti.kernel
+    def _sort_and_list(self, moved: ti.i32, radius: ti.f64, then: ti.template()):
+        # one launch (each costs about 90 us more than a loop on the project's VM;
+        # docs/performance.md, versions 0.7.2 and 0.7.4)
+        self.grid.place(self.fluid.position, self.fluid.n, moved)
+        self.fluid.permute(self.grid.order)
+        ti.loop_config(serialize=ti.static(serial_loops()))
+        for i in range(self.fluid.n):
+            self.fluid.displacement[i] = 0.0
+            self.lists.position[i] = self.fluid.position[i]
+        self._sort_test[1] = radius
         self.sort_due[None] = 0
-        self.lists.build(self.grid, self.fluid.position, self.list_radius)
+        self.lists.list_within(self.grid, ti.cast(radius, self.widest_h.dtype))
+        then.after_listing()
 
     def longest_list(self) -> int:
         """Entries of the longest list at the last build (beyond the room: cut short)."""

@@ -111,19 +111,9 @@ class FluidParticles:
         the same whatever the slot order), J m-1, shape (len(PARTICLE_TERMS),)."""
         return self.to_numpy(("term_work",))["term_work"].sum(axis=0)
 
-    @ti.kernel
-    def clear_displacement(self):
-        """Zero every particle's path length since the sort."""
-        ti.loop_config(serialize=ti.static(serial_loops()))
-        for i in range(self.n):
-            self.displacement[i] = 0.0
-
-    def reorder(self, order) -> None:
+    @ti.func
+    def permute(self, order: ti.template()):
         """Permute every carried field so that slot ``k`` holds particle ``order[k]``."""
-        self._reorder(order)
-
-    @ti.kernel
-    def _reorder(self, order: ti.template()):
         ti.loop_config(serialize=ti.static(serial_loops()))
         for k in range(self.n):
             src = order[k]

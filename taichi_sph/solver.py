@@ -124,10 +124,15 @@ class Solver:
         evaluate the equation of state in the new order."""
         if self.neighbourhood.widest_smoothing_length > self.parameters.max_smoothing_length:
             self.check_health()  # the run has gone unstable: name the cause, not the lists
-        self.neighbourhood.sort()
+        self.neighbourhood.sort(then=self)
         self.health.check_neighbour_lists(self.neighbourhood, self._where)
-        self._mark_near_walls()
-        self.update_equation_of_state()
+
+    @ti.func
+    def after_listing(self):
+        """What a re-sort does in its launch once the lists are built: the marks of the
+        particles near walls, and the equation of state in the new order."""
+        self.mark_near_walls()
+        self.update_particles()
 
     @ti.kernel
     def _mark_wall_cells(self):
@@ -146,6 +151,10 @@ class Solver:
 
     @ti.kernel
     def _mark_near_walls(self):
+        self.mark_near_walls()
+
+    @ti.func
+    def mark_near_walls(self):
         # Until the lists fall due a particle stays within its drift of where the lists
         # were built, and every pair support plus that drift is within the list radius
         # (FluidNeighbourhood.decide_sort): a particle with no wall particle within
@@ -205,6 +214,12 @@ class Solver:
 
     @ti.kernel
     def _update_particles(self):
+        self.update_particles()
+
+    @ti.func
+    def update_particles(self):
+        """The equation of state and the pair terms' per-particle factors of every
+        particle (a parallel loop)."""
         ti.loop_config(serialize=ti.static(runtime.serial_loops()))
         for i in range(self.n_fluid):
             self.terms.update_particle(self.fluid, i)

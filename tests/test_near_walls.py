@@ -40,9 +40,9 @@ def test_every_particle_near_a_wall_is_marked(preset, settle_steps):
     solver.remove_gate()
     sort, sorts, marked = solver.neighbourhood.sort, [], []
 
-    def counted_sort() -> None:
+    def counted_sort(then: object | None = None) -> None:
         sorts.append(solver.step_count)
-        sort()
+        sort(then)
 
     solver.neighbourhood.sort = counted_sort
     for _ in range(6):

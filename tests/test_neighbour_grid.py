@@ -293,8 +293,8 @@ def test_every_sort_of_a_run_places_in_parallel_and_in_the_serial_order():
     grid, checked = neighbourhood.grid, []
     sort = neighbourhood.sort
 
-    def checked_sort() -> None:
-        sort()
+    def checked_sort(then: object | None = None) -> None:
+        sort(then)
         n = solver.n_fluid
         assert grid.jumped[None] == 0
         assert np.array_equal(grid.order.to_numpy()[:n], stable_cell_order(grid, n))
