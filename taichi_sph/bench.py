@@ -137,7 +137,7 @@ def _measure(
         steps = max(10, math.ceil(window / (probe / 20)))
     sort, rebuilds = solver.neighbourhood.sort, []
 
-    def counted_sort(then: object | None = None) -> None:
+    def counted_sort(then: object) -> None:
         rebuilds.append(solver.step_count)
         sort(then)
 

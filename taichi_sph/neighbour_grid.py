@@ -330,18 +330,6 @@ class NeighbourList:
 
 
 @ti.data_oriented
-class _NothingAfterListing:
-    """``then`` of :meth:`FluidNeighbourhood.sort` when nothing follows the listing."""
-
-    @ti.func
-    def after_listing(self):
-        pass
-
-
-_NOTHING = _NothingAfterListing()
-
-
-@ti.data_oriented
 class FluidNeighbourhood:
     """The fluid particles' grid and neighbour lists, how far the particles have moved
     since the last sort (``grid.drift``) and the widest smoothing length (``widest_h``),
@@ -446,12 +434,12 @@ class FluidNeighbourhood:
         """What the last :meth:`decide_sort` found (one number read back)."""
         return bool(self.sort_due[None])
 
-    def sort(self, then: object | None = None) -> None:
+    def sort(self, then: object) -> None:
         """Sort the particles into their cells (reordering every carried field) and list
         every particle's neighbours within the widest support plus the skin; then, in
-        the same launch, ``then.after_listing()`` (a ``@ti.func``) if given."""
+        the same launch, ``then.after_listing()`` (a ``@ti.func``: the solver's)."""
         radius = self.list_radius_for(self.widest_h[None])
-        self._sort_and_list(int(self._sorted), radius, then if then is not None else _NOTHING)
+        self._sort_and_list(int(self._sorted), radius, then)
         self._sorted = True
 
     @ti.kernel

@@ -40,7 +40,7 @@ def test_every_particle_near_a_wall_is_marked(preset, settle_steps):
     solver.remove_gate()
     sort, sorts, marked = solver.neighbourhood.sort, [], []
 
-    def counted_sort(then: object | None = None) -> None:
+    def counted_sort(then: object) -> None:
         sorts.append(solver.step_count)
         sort(then)
 

@@ -293,7 +293,7 @@ def test_every_sort_of_a_run_places_in_parallel_and_in_the_serial_order():
     grid, checked = neighbourhood.grid, []
     sort = neighbourhood.sort
 
-    def checked_sort(then: object | None = None) -> None:
+    def checked_sort(then: object) -> None:
         sort(then)
         n = solver.n_fluid
         assert grid.jumped[None] == 0
