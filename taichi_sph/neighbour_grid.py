@@ -200,11 +200,14 @@ class NeighbourGrid:
             ti.atomic_add(self.cell_fill[cell], 1)
             if moved and not self.adjacent(cell, self.previous_cell[i]):
                 ti.atomic_max(self.jumped[None], 1)
-        self._exclusive_scan(n)
+        self._scan_rows(n)
+        nx = self.geometry.nx
         ti.loop_config(serialize=ti.static(serial_loops()))
         for c in range(self.geometry.n_cells):
+            start = self.cell_start[c] + self.row_start[c // nx]
+            self.cell_start[c] = start
             if not self.jumped[None]:
-                self._place_from_around(c)
+                self._place_from_around(c, start)
         if self.jumped[None]:
             for c in range(self.geometry.n_cells):
                 self.cell_fill[c] = 0
@@ -221,9 +224,10 @@ class NeighbourGrid:
         return ti.abs(cell // nx - other // nx) <= 1 and ti.abs(cell % nx - other % nx) <= 1
 
     @ti.func
-    def _exclusive_scan(self, n):
-        # cell_start = exclusive prefix sum of cell_fill: within each row, then the
-        # rows' totals (parallel over rows; no serial loop over cells).
+    def _scan_rows(self, n):
+        # cell_start = the exclusive prefix sum of cell_fill within each row (parallel
+        # over rows), and row_start that of the rows' totals (rows are few: one loop);
+        # the placement loop adds the two, so no serial loop over cells.
         nx, nz = self.geometry.nx, self.geometry.nz
         ti.loop_config(serialize=ti.static(serial_loops()))
         for row in range(nz):
@@ -232,25 +236,23 @@ class NeighbourGrid:
                 self.cell_start[row * nx + column] = total
                 total += self.cell_fill[row * nx + column]
             self.row_total[row] = total
-        ti.loop_config(serialize=ti.static(serial_loops()))
+        ti.loop_config(serialize=True)
         for row in range(nz):
             start = 0
             for below in range(row):
                 start += self.row_total[below]
             self.row_start[row] = start
-        ti.loop_config(serialize=ti.static(serial_loops()))
-        for c in range(self.geometry.n_cells):
-            self.cell_start[c] += self.row_start[c // nx]
         self.cell_start[self.geometry.n_cells] = n
 
     @ti.func
-    def _place_from_around(self, c):
-        # The particles now in cell c, in slot order, from the previous sort's cells
-        # around it: one contiguous slot range per row, rows ascending.
+    def _place_from_around(self, c, start):
+        # The particles now in cell c (its first slot: start), in slot order, from the
+        # previous sort's cells around it: one contiguous slot range per row, rows
+        # ascending.
         nx, nz = self.geometry.nx, self.geometry.nz
         row, column = c // nx, c % nx
         lo, hi = ti.max(column - 1, 0), ti.min(column + 1, nx - 1)
-        placed = self.cell_start[c]
+        placed = start
         for near in range(ti.max(row - 1, 0), ti.min(row + 1, nz - 1) + 1):
             for k in range(
                 self.previous_start[near * nx + lo], self.previous_start[near * nx + hi + 1]
@@ -282,8 +284,6 @@ class NeighbourList:
         self.most = ti.field(ti.i32, ())
         """The longest list at the last build (may exceed ``capacity``: then the
         lists were cut short and must not be used)."""
-        self.fullest = ti.field(ti.i32, ())
-        """The first particle with the longest list."""
 
     def build(self, grid: NeighbourGrid, position, radius: float) -> None:
         """List, for every particle, the others within ``radius`` (m) of it now."""
@@ -304,29 +304,30 @@ class NeighbourList:
 
     @ti.func
     def list_within(self, grid: ti.template(), radius):
-        """The loops of :meth:`rebuild`, for a kernel that does more."""
+        """The loop of :meth:`rebuild`, for a kernel that does more."""
         self.most[None] = 0
-        self.fullest[None] = self.n
         ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.n):
-            x_i = self.position[i]
-            found = 0
-            reach = radius + grid.drift[None]
-            first_row, last_row = grid.rows_within(x_i, reach)
-            for row in range(first_row, last_row + 1):
-                first, end = grid.slots_within(x_i, reach, row)
-                for j in range(first, end):
-                    r_ij = x_i - self.position[j]
-                    if j != i and r_ij.dot(r_ij) < radius * radius:
-                        if found < self.capacity:
-                            self.neighbours[i, found] = j
-                        found += 1
-            self.count[i] = found
-            ti.atomic_max(self.most[None], found)
-        ti.loop_config(serialize=ti.static(serial_loops()))
-        for i in range(self.n):
-            if self.count[i] == self.most[None]:
-                ti.atomic_min(self.fullest[None], i)
+            self.list_one(grid, radius, i)
+
+    @ti.func
+    def list_one(self, grid: ti.template(), radius, i):
+        """Particle ``i``'s list (in a loop over the particles, after ``most`` was
+        zeroed)."""
+        x_i = self.position[i]
+        found = 0
+        reach = radius + grid.drift[None]
+        first_row, last_row = grid.rows_within(x_i, reach)
+        for row in range(first_row, last_row + 1):
+            first, end = grid.slots_within(x_i, reach, row)
+            for j in range(first, end):
+                r_ij = x_i - self.position[j]
+                if j != i and r_ij.dot(r_ij) < radius * radius:
+                    if found < self.capacity:
+                        self.neighbours[i, found] = j
+                    found += 1
+        self.count[i] = found
+        ti.atomic_max(self.most[None], found)
 
 
 @ti.data_oriented
@@ -436,26 +437,33 @@ class FluidNeighbourhood:
 
     def sort(self, then: object) -> None:
         """Sort the particles into their cells (reordering every carried field) and list
-        every particle's neighbours within the widest support plus the skin; then, in
-        the same launch, ``then.after_listing()`` (a ``@ti.func``: the solver's)."""
+        every particle's neighbours within the widest support plus the skin; in the
+        same loop, ``then.after_listing(i)`` for each particle ``i`` once its list is
+        built (a ``@ti.func``: the solver's)."""
         radius = self.list_radius_for(self.widest_h[None])
         self._sort_and_list(int(self._sorted), radius, then)
         self._sorted = True
 
     @ti.kernel
     def _sort_and_list(self, moved: ti.i32, radius: ti.f64, then: ti.template()):
-        # one launch (each costs about 90 us more than a loop on the project's VM;
-        # docs/performance.md, versions 0.7.2 and 0.7.4)
+        # one launch (each costs about 90 us more than a loop on the project's VM), and
+        # few loops (each costs 40-90 us to hand out on two threads; docs/performance.md,
+        # versions 0.7.2, 0.7.4 and 0.7.5)
         self.grid.place(self.fluid.position, self.fluid.n, moved)
-        self.fluid.permute(self.grid.order)
+        self.fluid.gather(self.grid.order)
         ti.loop_config(serialize=ti.static(serial_loops()))
-        for i in range(self.fluid.n):
-            self.fluid.displacement[i] = 0.0
-            self.lists.position[i] = self.fluid.position[i]
+        for k in range(self.fluid.n):
+            self.fluid.put_back(k)
+            self.fluid.displacement[k] = 0.0
+            self.lists.position[k] = self.fluid.position[k]
         self._sort_test[1] = radius
         self.sort_due[None] = 0
-        self.lists.list_within(self.grid, ti.cast(radius, self.widest_h.dtype))
-        then.after_listing()
+        self.lists.most[None] = 0
+        listed = ti.cast(radius, self.widest_h.dtype)
+        ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
+        for i in range(self.fluid.n):
+            self.lists.list_one(self.grid, listed, i)
+            then.after_listing(i)
 
     def longest_list(self) -> int:
         """Entries of the longest list at the last build (beyond the room: cut short)."""

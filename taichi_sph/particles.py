@@ -112,17 +112,21 @@ class FluidParticles:
         return self.to_numpy(("term_work",))["term_work"].sum(axis=0)
 
     @ti.func
-    def permute(self, order: ti.template()):
-        """Permute every carried field so that slot ``k`` holds particle ``order[k]``."""
+    def gather(self, order: ti.template()):
+        """Copy every carried field into its scratch so that scratch slot ``k`` holds
+        particle ``order[k]`` (a parallel loop); :meth:`put_back`, slot by slot in a
+        later loop, completes the reordering."""
         ti.loop_config(serialize=ti.static(serial_loops()))
         for k in range(self.n):
             src = order[k]
             for m in ti.static(range(len(self._carried))):
                 self._scratch[m][k] = self._carried[m][src]
-        ti.loop_config(serialize=ti.static(serial_loops()))
-        for k in range(self.n):
-            for m in ti.static(range(len(self._carried))):
-                self._carried[m][k] = self._scratch[m][k]
+
+    @ti.func
+    def put_back(self, k):
+        """Slot ``k`` of every carried field from the scratch that :meth:`gather` filled."""
+        for m in ti.static(range(len(self._carried))):
+            self._carried[m][k] = self._scratch[m][k]
 
     def load_at_rest(self, state) -> None:
         """Load an :class:`~taichi_sph.initial_conditions.InitialState`, at rest."""

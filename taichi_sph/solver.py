@@ -128,11 +128,11 @@ class Solver:
         self.health.check_neighbour_lists(self.neighbourhood, self._where)
 
     @ti.func
-    def after_listing(self):
-        """What a re-sort does in its launch once the lists are built: the marks of the
-        particles near walls, and the equation of state in the new order."""
-        self.mark_near_walls()
-        self.update_particles()
+    def after_listing(self, i):
+        """What a re-sort does for particle ``i`` in the loop that lists its neighbours:
+        its mark near walls, and its equation of state in the new order."""
+        self.mark_near_walls(i)
+        self.terms.update_particle(self.fluid, i)
 
     @ti.kernel
     def _mark_wall_cells(self):
@@ -151,10 +151,12 @@ class Solver:
 
     @ti.kernel
     def _mark_near_walls(self):
-        self.mark_near_walls()
+        ti.loop_config(serialize=ti.static(runtime.serial_loops()))
+        for i in range(self.n_fluid):
+            self.mark_near_walls(i)
 
     @ti.func
-    def mark_near_walls(self):
+    def mark_near_walls(self, i):
         # Until the lists fall due a particle stays within its drift of where the lists
         # were built, and every pair support plus that drift is within the list radius
         # (FluidNeighbourhood.decide_sort): a particle with no wall particle within
@@ -164,15 +166,12 @@ class Solver:
         # particles: a tenth of each pair pass). Particles in unmarked cells (marked for
         # the widest lists) are not near; the others are searched.
         reach = self.neighbourhood.list_reach()
-        narrow = reach <= self._wall_cell_reach
-        ti.loop_config(serialize=ti.static(runtime.serial_loops()))
-        for i in range(self.n_fluid):
-            x_i = self.neighbourhood.lists.position[i]
-            cell = self.geometry.cell_holding(x_i)
-            near = 0
-            if not narrow or cell < 0 or self._wall_cells[cell]:
-                near = self._any_wall_within(x_i, reach)
-            self._near_walls[i] = near
+        x_i = self.neighbourhood.lists.position[i]
+        cell = self.geometry.cell_holding(x_i)
+        near = 0
+        if reach > self._wall_cell_reach or cell < 0 or self._wall_cells[cell]:
+            near = self._any_wall_within(x_i, reach)
+        self._near_walls[i] = near
 
     @ti.func
     def _any_wall_within(self, x, reach):
@@ -214,12 +213,7 @@ class Solver:
 
     @ti.kernel
     def _update_particles(self):
-        self.update_particles()
-
-    @ti.func
-    def update_particles(self):
-        """The equation of state and the pair terms' per-particle factors of every
-        particle (a parallel loop)."""
+        # The equation of state and the pair terms' per-particle factors of every particle.
         ti.loop_config(serialize=ti.static(runtime.serial_loops()))
         for i in range(self.n_fluid):
             self.terms.update_particle(self.fluid, i)

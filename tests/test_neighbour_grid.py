@@ -229,7 +229,6 @@ def test_neighbour_lists_hold_exactly_the_pairs_in_reach_in_slot_order(taichi_f6
     for i in range(n):
         assert np.array_equal(table[i, : counts[i]], expected[i]), i
     assert lists.most[None] == room
-    assert lists.fullest[None] == min(i for i in range(n) if len(expected[i]) == room)
 
     short = NeighbourList(n, room - 1)
     short.build(grid, position, RADIUS)
