@@ -68,6 +68,7 @@ class BenchResult:
     arch: str
     precision: str
     threads: int
+    """CPU threads the run's loops used (0 on a GPU)."""
     repeats: list[float] = field(default_factory=list)
     """Particle-steps per second of every timed window, in order."""
 
@@ -92,8 +93,6 @@ def _measure(
     precision: str,
     threads: int | None,
 ) -> BenchResult:
-    import os
-
     import taichi as ti
 
     from . import runtime
@@ -128,7 +127,7 @@ def _measure(
     # the peak memory is one solver's), its kernels from the offline cache
     runtime.reset()
     solver, warm = build_and_step()
-    solver_threads = runtime.active().threads or (os.cpu_count() or 1)  # None: not a CPU run
+    solver_threads = runtime.threads_in_use()
     for _ in range(warmup):
         solver.step()
     warmed_up = solver.save_state()

@@ -160,6 +160,12 @@ VARIABLES: dict[str, dict[str, str]] = {
         "units": "s",
         "comment": "NaN where no run file of the point's configuration answers it",
     },
+    "cpu_threads": {
+        "long_name": "CPU threads the run's loops used (0: it ran on a GPU)",
+        "units": "1",
+        "comment": "the last part's, for a resumed run; NaN where no run file of the "
+        "point's configuration answers it or the file predates this attribute",
+    },
 }
 
 PARTICLE_VARIABLES = (
@@ -270,7 +276,8 @@ def config_attributes(config: SimulationConfig, parameters: Parameters) -> dict:
     """Global attributes: the whole configuration as JSON (``run_config_json``), every
     scalar field of every section by name (the names of case and scheme as ``case``
     and ``scheme``; booleans as 0/1; ``threads`` 0 where the run chose them,
-    :func:`~taichi_sph.runtime.default_threads`), but the wall knobs that the run's
+    :func:`~taichi_sph.runtime.default_threads`: the count it got is the run's
+    ``cpu_threads``), but the wall knobs that the run's
     walls do not read, then :data:`CASE_PROPERTIES` and
     :data:`DERIVED_ATTRIBUTES`. Fields that are ``None`` or lists are in the JSON only.
     """

@@ -105,6 +105,15 @@ def reset() -> None:
         _active = None
 
 
+def threads_in_use() -> int:
+    """CPU threads the running Taichi's parallel loops may use (the count :func:`init`
+    chose or was given; Taichi's own default, every core, where it was given none), or 0
+    on a GPU or before :func:`init`."""
+    if _active is None or _active.arch != "cpu":
+        return 0
+    return int(ti.lang.impl.current_cfg().cpu_max_num_threads)
+
+
 def active() -> RuntimeConfig | None:
     """The runtime configuration in force, if Taichi is initialised (``threads`` as
     chosen by :func:`init`)."""

@@ -15,6 +15,7 @@ import numpy as np
 import xarray as xr
 
 from . import diagnostics as diag
+from . import runtime
 from .cases import case_of
 from .checkpoint import Checkpoint, Checkpointer, CheckpointPolicy, check_resumable
 from .config import SimulationConfig
@@ -224,6 +225,7 @@ def _run(
             "boundary_particles": solver.n_boundary,
             "steps": solver.step_count,
             "wall_time": wall,
+            "cpu_threads": runtime.threads_in_use(),
             "status": status,
         }
     )

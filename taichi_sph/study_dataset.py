@@ -92,7 +92,7 @@ STALE = "stale: made with another configuration"
 """Status of a point whose run file is of another configuration than the point's."""
 
 
-PROVENANCE = ("package_version", "git_commit", "steps", "wall_time")
+PROVENANCE = ("package_version", "git_commit", "steps", "wall_time", "cpu_threads")
 """Run-file attributes that ``study.nc`` keeps per point, as variables."""
 
 
@@ -151,6 +151,7 @@ def write_study_dataset(
         "git_commit": np.full(shape, "", dtype=object),
         "steps": np.full(shape, np.nan),
         "wall_time": np.full(shape, np.nan),
+        "cpu_threads": np.full(shape, np.nan),
     }
     pieces = []
     for point in study.points:
@@ -192,7 +193,8 @@ def write_study_dataset(
         "title": f"taichi-sph study {study.name}",
         "source": f"taichi-sph {__version__}; runs by " + (", ".join(versions) or "none"),
         "history": f"taichi-sph {__version__}: study {study.name} combined from its run "
-        "files (their provenance in package_version, git_commit, steps, wall_time)",
+        "files (their provenance in package_version, git_commit, steps, wall_time, "
+        "cpu_threads)",
         "study": study.name,
         "case": ",".join(sorted({p.config.case.name for p in study.points})),
         "description": study.description,

@@ -73,7 +73,7 @@ def test_study_nc_has_no_cf_error_and_keeps_each_runs_provenance(study_file_path
     with xr.open_dataset(study_file_path) as ds:
         assert (ds.status == "completed").all()
         assert (ds.package_version != "").all() and (ds.steps > 0).all()
-        assert np.isfinite(ds.wall_time).all()
+        assert np.isfinite(ds.wall_time).all() and (ds.cpu_threads >= 1).all()
         assert "taichi-sph" in ds.attrs["source"] and ds.attrs["history"]
 
 

@@ -131,6 +131,7 @@ def test_dataset_follows_the_contract(tiny_run, tmp_path):
         "package_version",
         "git_commit",
         "wall_time",
+        "cpu_threads",
         "steps",
         "status",
         "run_config_json",
@@ -138,6 +139,7 @@ def test_dataset_follows_the_contract(tiny_run, tmp_path):
         assert attr in ds.attrs, attr
     assert ds.attrs["Conventions"] == "CF-1.10"
     assert ds.attrs["status"] == "completed"
+    assert ds.attrs["cpu_threads"] == 1  # 160 fluid particles, no threads asked: one
     assert read_config(ds) == config
     np.testing.assert_allclose(ds.t_star.values, [0.0, 0.1, 0.2])
     phase = ds.particle_phase.sel(snapshot=0.0).values

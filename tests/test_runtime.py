@@ -81,5 +81,7 @@ def test_a_small_solver_runs_serially_unless_threads_are_asked():
     assert config.runtime.threads is None and config.case.nx * config.case.nz < 2000
     Solver(config)
     assert runtime.active().threads == 1 and runtime.serial_loops()
+    assert runtime.threads_in_use() == 1
     Solver(config.replace(runtime={"threads": 2}))
     assert runtime.active().threads == 2 and not runtime.serial_loops()
+    assert runtime.threads_in_use() == 2

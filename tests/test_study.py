@@ -210,9 +210,11 @@ def test_dask_cluster_gives_the_same_study_file_as_the_local_pool(tmp_path):
                 path, out=tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False
             )
         ).load()
-    # the same data; only the wall time each run took differs
+    # the same data; only the wall time each run took and the threads it ran on differ
+    # (two runs of one thread each here, the cluster's runs on the client's cores)
+    made = ["wall_time", "cpu_threads"]
     xr.testing.assert_identical(
-        local.drop_vars("wall_time"), remote.drop_vars("wall_time").assign_attrs(local.attrs)
+        local.drop_vars(made), remote.drop_vars(made).assign_attrs(local.attrs)
     )
 
 
