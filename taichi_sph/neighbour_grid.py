@@ -277,7 +277,9 @@ class NeighbourList:
 
     def __init__(self, n: int, capacity: int) -> None:
         self.n, self.capacity = n, capacity
-        self.neighbours = ti.field(ti.i32, (max(n, 1), capacity))
+        self.neighbours = ti.field(ti.i32, (max(n, 1), capacity + 1))
+        """Row ``i``: particle ``i``'s list, then one column that a full list's build
+        writes its rejected candidates to."""
         self.count = ti.field(ti.i32, max(n, 1))
         self.position = ti.Vector.field(2, float, max(n, 1))
         """Positions at the last build, m."""
@@ -318,16 +320,19 @@ class NeighbourList:
         found = 0
         reach = radius + grid.drift[None]
         first_row, last_row = grid.rows_within(x_i, reach)
+        # Every candidate is written where the next entry goes, and the count raised only
+        # for those within the radius: no branch on the test, which is as good as random
+        # once the flow has stirred the lattice (the branch then took twice the time).
         for row in range(first_row, last_row + 1):
             first, end = grid.slots_within(x_i, reach, row)
             for j in range(first, end):
                 r_ij = x_i - self.position[j]
-                if j != i and r_ij.dot(r_ij) < radius * radius:
-                    if found < self.capacity:
-                        self.neighbours[i, found] = j
-                    found += 1
+                self.neighbours[i, ti.min(found, self.capacity)] = j
+                within = ti.cast(r_ij.dot(r_ij) < radius * radius, ti.i32)
+                found += within * ti.cast(j != i, ti.i32)
         self.count[i] = found
-        ti.atomic_max(self.most[None], found)
+        if found > self.most[None]:  # rarely: the shared maximum is seldom written
+            ti.atomic_max(self.most[None], found)
 
 
 @ti.data_oriented
