@@ -278,8 +278,8 @@ class NeighbourList:
     def __init__(self, n: int, capacity: int) -> None:
         self.n, self.capacity = n, capacity
         self.neighbours = ti.field(ti.i32, (max(n, 1), capacity + 1))
-        """Row ``i``: particle ``i``'s list, then one column that a full list's build
-        writes its rejected candidates to."""
+        """Row ``i``: particle ``i``'s list, then one spare column where the build of a
+        full list writes the candidates after it."""
         self.count = ti.field(ti.i32, max(n, 1))
         self.position = ti.Vector.field(2, float, max(n, 1))
         """Positions at the last build, m."""
@@ -322,7 +322,7 @@ class NeighbourList:
         first_row, last_row = grid.rows_within(x_i, reach)
         # Every candidate is written where the next entry goes, and the count raised only
         # for those within the radius: no branch on the test, which is as good as random
-        # once the flow has stirred the lattice (the branch then took twice the time).
+        # once the flow has stirred the lattice (the branch then took up to twice as long).
         for row in range(first_row, last_row + 1):
             first, end = grid.slots_within(x_i, reach, row)
             for j in range(first, end):
