@@ -13,7 +13,8 @@ Compare two versions by running each from its own source tree, alternated:
     PYTHONPATH=/path/to/other/tree python benchmarks/kernel_profile.py --nx 500
     python benchmarks/kernel_profile.py --nx 500 --scheme paper --no-energy-budget
 
-(The tables of docs/performance.md, "Version 0.7.1", were made this way.)
+(The tables of docs/performance.md, "Version 0.7.1", were made this way.) On a GPU,
+``--arch cuda --nx 3160`` gives the kernels' share of a step at about 10^6 particles.
 """
 
 from __future__ import annotations
@@ -31,6 +32,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300, help="profiled steps (default 300)")
     parser.add_argument("--warmup", type=int, default=60, help="untimed steps first")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--arch", default="cpu", help="cpu (default) or cuda")
+    parser.add_argument(
+        "--neighbour-layout", default="auto", help="auto (default), rows or columns"
+    )
     parser.add_argument(
         "--no-energy-budget", action="store_true", help="output.energy_budget = false"
     )
@@ -51,7 +56,9 @@ def main() -> None:
     config = SimulationConfig(
         case=CaseConfig(nx=args.nx, density_light=910.0, density_heavy=1000.0),
         scheme=scheme_preset(args.scheme, settle_steps=0),
-        runtime=RuntimeConfig(threads=args.threads),
+        runtime=RuntimeConfig(
+            arch=args.arch, threads=args.threads, neighbour_layout=args.neighbour_layout
+        ),
         output=dataclasses.replace(OutputConfig(), energy_budget=not args.no_energy_budget),
     )
     solver = Solver(config)
@@ -65,11 +72,14 @@ def main() -> None:
         solver.step()
     ti.sync()
     wall = (time.perf_counter() - start) / args.steps
+    kernels = ti.profiler.get_kernel_profiler_total_time() / args.steps
     particles = solver.n_fluid + solver.n_boundary
     print(
         f"{args.scheme} {args.nx} x {args.nx // 10}: {particles} particles, "
-        f"{args.steps} steps, {1e3 * wall:.2f} ms per step (wall, profiled), "
-        f"energy budget {'off' if args.no_energy_budget else 'on'}"
+        f"{args.steps} steps, {1e3 * wall:.2f} ms per step (wall, profiled), of which "
+        f"{1e3 * kernels:.2f} ms in kernels and {1e3 * (wall - kernels):.2f} ms not "
+        f"(launches, read-backs, Python), energy budget "
+        f"{'off' if args.no_energy_budget else 'on'}, {args.arch}"
     )
     ti.profiler.print_kernel_profiler_info()
 

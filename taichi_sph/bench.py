@@ -25,6 +25,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from .config import RuntimeConfig
+
 PAPER_SECONDS_PER_SIMULATED_SECOND = 31 * 60
 """The paper: about 31 min of one 2 GHz CPU per simulated second at 500 x 50."""
 PAPER_PARTICLES = 28200
@@ -69,6 +71,8 @@ class BenchResult:
     precision: str
     threads: int
     """CPU threads the run's loops used (0 on a GPU)."""
+    neighbour_layout: str = "rows"
+    """How the neighbour lists lie in memory (``runtime.neighbour_layout``)."""
     repeats: list[float] = field(default_factory=list)
     """Particle-steps per second of every timed window, in order."""
 
@@ -89,20 +93,18 @@ def _measure(
     warmup: int,
     repeats: int,
     window: float,
-    arch: str,
-    precision: str,
-    threads: int | None,
+    runtime_config: RuntimeConfig,
 ) -> BenchResult:
     import taichi as ti
 
     from . import runtime
-    from .config import CaseConfig, RuntimeConfig, SimulationConfig, scheme_preset
+    from .config import CaseConfig, SimulationConfig, scheme_preset
     from .solver import Solver
 
     config = SimulationConfig(
         case=CaseConfig(nx=nx, density_light=910.0, density_heavy=1000.0),
         scheme=scheme_preset(scheme, settle_steps=0),
-        runtime=RuntimeConfig(arch=arch, precision=precision, threads=threads),
+        runtime=runtime_config,
     )
 
     def build_and_step() -> tuple[Solver, float]:
@@ -166,9 +168,10 @@ def _measure(
         compile_seconds_cold=cold,
         compile_seconds_warm=warm,
         peak_memory_bytes=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-        arch=arch,
-        precision=precision,
+        arch=runtime_config.arch,
+        precision=runtime_config.precision,
         threads=solver_threads,
+        neighbour_layout=runtime.neighbour_layout(runtime_config),
         repeats=rates,
     )
 
@@ -180,23 +183,21 @@ def measure(
     warmup: int = DEFAULT_WARMUP,
     repeats: int = DEFAULT_REPEATS,
     window: float = DEFAULT_WINDOW_SECONDS,
-    arch: str = "cpu",
-    precision: str = "f32",
-    threads: int | None = None,
+    runtime_config: RuntimeConfig | None = None,
 ) -> BenchResult:
     """Benchmark one size and preset in a fresh spawned process: ``repeats`` windows of
-    ``steps`` steps each (default: about ``window`` seconds each)."""
+    ``steps`` steps each (default: about ``window`` seconds each), on ``runtime_config``
+    (default: the CPU, f32, threads by size)."""
     context = multiprocessing.get_context("spawn")
     with context.Pool(1) as pool:
-        return pool.apply(
-            _measure, (nx, scheme, steps, warmup, repeats, window, arch, precision, threads)
-        )
+        arguments = (nx, scheme, steps, warmup, repeats, window, runtime_config or RuntimeConfig())
+        return pool.apply(_measure, arguments)
 
 
 HEADER = (
     f"{'nx':>5} {'scheme':>9} {'particles':>9} {'steps':>5} {'rebuilds':>8} "
     f"{'Mparticle-steps/s (min-max)':>28} {'s/step':>8} {'wall s/sim s':>12} {'x paper':>8} "
-    f"{'compile s':>10} {'peak MB':>8} {'arch':>5} {'prec':>4} {'thr':>3}"
+    f"{'compile s':>10} {'peak MB':>8} {'arch':>5} {'prec':>4} {'thr':>3} {'lists':>7}"
 )
 
 
@@ -210,7 +211,8 @@ def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
         f"{r.nx:>5} {r.scheme:>9} {r.particles:>9} {r.steps:>5} {r.rebuilds:>8} {rates:>28} "
         f"{r.seconds_per_step:>8.4f} {r.wall_seconds_per_simulated_second:>12.1f} "
         f"{r.speedup_vs_paper:>8.1f} {r.compile_seconds_warm:>10.1f} "
-        f"{r.peak_memory_bytes / 2**20:>8.0f} {r.arch:>5} {r.precision:>4} {r.threads:>3}"
+        f"{r.peak_memory_bytes / 2**20:>8.0f} {r.arch:>5} {r.precision:>4} {r.threads:>3} "
+        f"{r.neighbour_layout:>7}"
     )
     if reference is not None:
         ratio = r.particle_steps_per_second / reference.particle_steps_per_second

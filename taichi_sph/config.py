@@ -30,6 +30,7 @@ CASES = tuple(CASE_CLASSES)
 """Case names: one per class of :mod:`taichi_sph.cases`."""
 ARCHES = ("cpu", "cuda", "vulkan")
 PRECISIONS = ("f32", "f64")
+NEIGHBOUR_LAYOUTS = ("auto", "rows", "columns")
 MIN_NX = 20
 """Smallest accepted resolution: 20 x 2 particles, enough for a neighbour sum
 (a kernel support of 3 particle spacings) but far too coarse for physics."""
@@ -160,12 +161,20 @@ class RuntimeConfig:
         particles, at most every core (small runs are faster on fewer threads).
     offline_cache:
         Keep compiled kernels on disk across processes.
+    neighbour_layout:
+        How the neighbour lists lie in memory (the same lists; results the same to
+        round-off, as fast math may regroup a sum over them otherwise):
+        ``"rows"`` (a particle's list contiguous, for a CPU thread that walks it),
+        ``"columns"`` (the k-th entries of consecutive particles contiguous, so that a
+        GPU warp's reads coalesce) or ``"auto"`` (default: rows on the CPU, columns on a
+        GPU; ``runtime.neighbour_layout``).
     """
 
     arch: str = "cpu"
     precision: str = "f32"
     threads: int | None = None
     offline_cache: bool = True
+    neighbour_layout: str = "auto"
 
     def __post_init__(self) -> None:
         _require(self.arch in ARCHES, f"arch must be one of {', '.join(ARCHES)}, got {self.arch!r}")
@@ -175,6 +184,11 @@ class RuntimeConfig:
         )
         _require(
             self.threads is None or self.threads >= 1, f"threads must be >= 1, got {self.threads}"
+        )
+        _require(
+            self.neighbour_layout in NEIGHBOUR_LAYOUTS,
+            f"neighbour_layout must be one of {', '.join(NEIGHBOUR_LAYOUTS)}, "
+            f"got {self.neighbour_layout!r}",
         )
 
 

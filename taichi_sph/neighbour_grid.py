@@ -35,7 +35,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from .runtime import serial_loops
+from .runtime import on_cpu, serial_loops
 
 PAIR_LOOP_BLOCK = 256
 """Particles per parallel task in the loops over neighbours: small tasks let one
@@ -226,8 +226,10 @@ class NeighbourGrid:
     @ti.func
     def _scan_rows(self, n):
         # cell_start = the exclusive prefix sum of cell_fill within each row (parallel
-        # over rows), and row_start that of the rows' totals (rows are few: one loop);
-        # the placement loop adds the two, so no serial loop over cells.
+        # over rows), and row_start that of the rows' totals (rows are few: one serial
+        # loop on the CPU, where a parallel one costs more to hand out; parallel on a
+        # GPU, where one thread would add up the rows below every row); the placement
+        # loop adds the two, so no serial loop over cells.
         nx, nz = self.geometry.nx, self.geometry.nz
         ti.loop_config(serialize=ti.static(serial_loops()))
         for row in range(nz):
@@ -236,7 +238,7 @@ class NeighbourGrid:
                 self.cell_start[row * nx + column] = total
                 total += self.cell_fill[row * nx + column]
             self.row_total[row] = total
-        ti.loop_config(serialize=True)
+        ti.loop_config(serialize=ti.static(on_cpu()))
         for row in range(nz):
             start = 0
             for below in range(row):
@@ -275,11 +277,13 @@ class NeighbourList:
     then round differently.
     """
 
-    def __init__(self, n: int, capacity: int) -> None:
+    def __init__(self, n: int, capacity: int, layout: str = "rows") -> None:
         self.n, self.capacity = n, capacity
-        self.neighbours = ti.field(ti.i32, (max(n, 1), capacity + 1))
+        order = {"rows": "ij", "columns": "ji"}[layout]
+        self.neighbours = ti.field(ti.i32, (max(n, 1), capacity + 1), order=order)
         """Row ``i``: particle ``i``'s list, then one spare column where the build of a
-        full list writes the candidates after it."""
+        full list writes the candidates after it. In memory (``layout``, the same
+        lists): row by row (``"rows"``), or column by column (``"columns"``)."""
         self.count = ti.field(ti.i32, max(n, 1))
         self.position = ti.Vector.field(2, float, max(n, 1))
         """Positions at the last build, m."""
@@ -341,7 +345,9 @@ class FluidNeighbourhood:
     since the last sort (``grid.drift``) and the widest smoothing length (``widest_h``),
     which together say when the lists must be rebuilt."""
 
-    def __init__(self, fluid, geometry: GridGeometry, parameters, real: type) -> None:
+    def __init__(
+        self, fluid, geometry: GridGeometry, parameters, real: type, layout: str = "rows"
+    ) -> None:
         self.fluid = fluid
         self.geometry = geometry
         self.grid = NeighbourGrid(geometry, fluid.n)
@@ -351,7 +357,7 @@ class FluidNeighbourhood:
         self._sorted = False
         """True once the particles are in the order of a sort (``grid.cell_start``)."""
         widest = 2.0 * (parameters.max_smoothing_length + self.skin) / dp
-        self.lists = NeighbourList(fluid.n, math.ceil(LIST_ROOM * math.pi * widest**2))
+        self.lists = NeighbourList(fluid.n, math.ceil(LIST_ROOM * math.pi * widest**2), layout)
         self.widest_list_reach = self.list_radius_for(parameters.max_smoothing_length) + self.skin
         """:meth:`list_reach` of lists built while every smoothing length is at most the
         largest allowed, m."""

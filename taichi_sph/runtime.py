@@ -49,6 +49,12 @@ def real_type(precision: str) -> type:
     return ti.f64 if precision == "f64" else ti.f32
 
 
+def on_cpu() -> bool:
+    """Whether Taichi runs on the CPU (read as a kernel compiles, like
+    :func:`serial_loops`)."""
+    return ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+
+
 def serial_loops() -> bool:
     """Whether the package's loops over particles and cells run serially: when Taichi
     runs on the CPU with one thread. A parallel loop there still hands its work to the
@@ -56,8 +62,15 @@ def serial_loops() -> bool:
     of a step at 20 x 2 particles); serial loops give the same bits. Read as a kernel
     compiles:
     ``ti.loop_config(serialize=ti.static(serial_loops()))`` before the loop."""
-    cfg = ti.lang.impl.current_cfg()
-    return cfg.arch in (ti.x64, ti.arm64) and cfg.cpu_max_num_threads == 1
+    return on_cpu() and ti.lang.impl.current_cfg().cpu_max_num_threads == 1
+
+
+def neighbour_layout(runtime: RuntimeConfig) -> str:
+    """The neighbour lists' layout for ``runtime`` (``RuntimeConfig.neighbour_layout``):
+    ``"auto"`` is ``"rows"`` on the CPU and ``"columns"`` on a GPU."""
+    if runtime.neighbour_layout != "auto":
+        return runtime.neighbour_layout
+    return "rows" if runtime.arch == "cpu" else "columns"
 
 
 def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:

@@ -72,7 +72,13 @@ class Solver:
             2.0 * parameters.max_smoothing_length,
             parameters.smoothing_length,
         )
-        self.neighbourhood = FluidNeighbourhood(self.fluid, self.geometry, parameters, real)
+        self.neighbourhood = FluidNeighbourhood(
+            self.fluid,
+            self.geometry,
+            parameters,
+            real,
+            runtime.neighbour_layout(config.runtime),
+        )
         self.walls = build_walls(
             self.state,
             WallContext(

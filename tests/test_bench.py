@@ -26,6 +26,7 @@ KEYS = {
     "arch",
     "precision",
     "threads",
+    "neighbour_layout",
     "repeats",
 }
 
@@ -39,6 +40,7 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
     for row in rows:
         assert set(row) == KEYS
         assert row["nx"] == 40 and row["steps"] == 3 and row["threads"] == 1
+        assert row["neighbour_layout"] == "rows"  # auto, on the CPU
         assert row["particles"] > row["fluid_particles"] == 40 * 4
         assert len(row["repeats"]) == 3
         assert row["particle_steps_per_second_min"] <= row["particle_steps_per_second"]

@@ -116,6 +116,28 @@ def test_tiny_run_gives_the_recorded_bits(name, precision):
     assert golden_hash(variant_config(name, precision, RUNTIMES[precision])) == expected
 
 
+def test_neighbour_lists_laid_out_by_columns_give_the_same_run_to_round_off():
+    # The GPU's layout (RuntimeConfig.neighbour_layout "columns", coalesced reads)
+    # holds the same lists (test_neighbour_grid), but the compiler may then regroup a
+    # sum over them otherwise under fast math: in this variant the Shepard steps' sums
+    # differ in the last bit (measured: 3e-14 of the largest value after 110 steps, in
+    # f64). So the same steps, and every field within 1e-12 of its largest value.
+    runs = {}
+    for layout in ("rows", "columns"):
+        config = variant_config("paper", "f64", 1).replace(runtime={"neighbour_layout": layout})
+        solver = Solver(config)
+        solver.settle()
+        solver.remove_gate()
+        solver.advance_to(RUN_SECONDS)
+        runs[layout] = solver.step_count, solver.snapshot()
+    (rows_steps, rows), (columns_steps, columns) = runs["rows"], runs["columns"]
+    assert rows_steps == columns_steps
+    for name in ("x", "z", "u", "w", "density", "pressure"):
+        expected = getattr(rows, name)
+        scale = np.abs(expected).max()
+        assert np.abs(getattr(columns, name) - expected).max() <= 1e-12 * scale, name
+
+
 if __name__ == "__main__":
     import subprocess
 

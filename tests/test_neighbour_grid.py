@@ -201,11 +201,12 @@ def test_a_search_widened_by_the_drift_finds_the_neighbours_of_moved_particles(t
     assert (count.to_numpy() < expected).any()
 
 
-def test_neighbour_lists_hold_exactly_the_pairs_in_reach_in_slot_order(taichi_f64):
+@pytest.mark.parametrize("layout", ["rows", "columns"])
+def test_neighbour_lists_hold_exactly_the_pairs_in_reach_in_slot_order(taichi_f64, layout):
     # Lists built from a grid whose particles drifted since the sort: each list holds
     # exactly the others within the radius now, in ascending slot order (so a sum over
     # a list adds its terms in the order of a grid walk); a list too long for its room
-    # reports its true length.
+    # reports its true length. Either memory layout holds the same lists.
     rng = np.random.default_rng(5)
     n, drift = 400, 0.3 * RADIUS
     points = rng.uniform([-0.05, -0.02], [0.35, 0.13], size=(n, 2))
@@ -223,14 +224,14 @@ def test_neighbour_lists_hold_exactly_the_pairs_in_reach_in_slot_order(taichi_f6
     ]
     room = max(len(e) for e in expected)
 
-    lists = NeighbourList(n, room)
+    lists = NeighbourList(n, room, layout)
     lists.build(grid, position, RADIUS)
     counts, table = lists.count.to_numpy(), lists.neighbours.to_numpy()
     for i in range(n):
         assert np.array_equal(table[i, : counts[i]], expected[i]), i
     assert lists.most[None] == room
 
-    short = NeighbourList(n, room - 1)
+    short = NeighbourList(n, room - 1, layout)
     short.build(grid, position, RADIUS)
     assert short.most[None] == room
     assert np.array_equal(short.count.to_numpy(), counts)

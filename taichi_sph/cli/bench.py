@@ -72,7 +72,12 @@ def command(args: argparse.Namespace) -> int:
     sizes = SWEEP_NX if args.sweep else tuple(args.nx)
     for nx in sizes:
         CaseConfig(nx=nx)  # validates --nx
-    RuntimeConfig(arch=args.arch, precision=args.precision, threads=args.threads)
+    runtime_config = RuntimeConfig(
+        arch=args.arch,
+        precision=args.precision,
+        threads=args.threads,
+        neighbour_layout=args.neighbour_layout,
+    )
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps must be >= 1, got {args.steps}")
     if args.warmup < 0:
@@ -93,9 +98,7 @@ def command(args: argparse.Namespace) -> int:
                 args.warmup,
                 args.repeat,
                 args.seconds,
-                args.arch,
-                args.precision,
-                args.threads,
+                runtime_config,
             )
             results.append(result)
             print(format_row(result, reference.get((nx, scheme))), flush=True)

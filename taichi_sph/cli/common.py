@@ -7,7 +7,7 @@ import math
 import tempfile
 from pathlib import Path
 
-from ..config import ARCHES, PRECISIONS, ConfigError, RuntimeConfig
+from ..config import ARCHES, NEIGHBOUR_LAYOUTS, PRECISIONS, ConfigError, RuntimeConfig
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -46,7 +46,8 @@ class Parser(argparse.ArgumentParser):
 
 
 def add_runtime_options(parser: argparse.ArgumentParser) -> None:
-    """``--arch``, ``--precision`` and ``--threads``, defaults from :class:`RuntimeConfig`."""
+    """``--arch``, ``--precision``, ``--threads`` and ``--neighbour-layout``, defaults from
+    :class:`RuntimeConfig`."""
     defaults = RuntimeConfig()
     parser.add_argument("--arch", choices=ARCHES, default=defaults.arch)
     parser.add_argument("--precision", choices=PRECISIONS, default=defaults.precision)
@@ -55,6 +56,13 @@ def add_runtime_options(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         help="CPU threads (default: one per 2,000 fluid particles, at most all cores)",
+    )
+    parser.add_argument(
+        "--neighbour-layout",
+        choices=NEIGHBOUR_LAYOUTS,
+        default=defaults.neighbour_layout,
+        help="the neighbour lists in memory: the same lists, results the same to round-off "
+        "(default auto: rows on the CPU, columns on a GPU)",
     )
 
 

@@ -182,7 +182,12 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
             "lid": not args.free_surface,
         },
         "scheme": scheme,
-        "runtime": {"arch": args.arch, "precision": args.precision, "threads": args.threads},
+        "runtime": {
+            "arch": args.arch,
+            "precision": args.precision,
+            "threads": args.threads,
+            "neighbour_layout": args.neighbour_layout,
+        },
         "output": {
             "t_star_end": args.t_star_end,
             "output_interval": min(args.output_interval, args.t_star_end),
