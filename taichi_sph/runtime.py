@@ -14,6 +14,8 @@ from .errors import ArchUnavailable
 
 _ARCHES = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
 _active: RuntimeConfig | None = None
+_active_pool_gb = 0.0
+"""The CUDA memory pool of the running Taichi, GB (0 elsewhere)."""
 
 PARTICLES_PER_THREAD = 2000
 """Fluid particles per CPU thread when a run asks for none (``RuntimeConfig.threads``
@@ -73,18 +75,40 @@ def neighbour_layout(runtime: RuntimeConfig) -> str:
     return "rows" if runtime.arch == "cpu" else "columns"
 
 
+GPU_BYTES_PER_PARTICLE = 2048
+"""Device memory reserved per fluid particle on CUDA. Taichi reserves its whole pool
+there when it starts (``device_memory_GB``, 1 GB unless told) and every field comes
+out of it, so a run must ask for enough up front: the fields of a lock exchange take
+770 bytes per fluid particle in f32 and 990 in f64 (all fields summed on the CPU at
+500 x 50 and 1000 x 100, both presets), about 0.77 and 0.99 GB at 10^6 particles;
+this is twice as much."""
+GPU_BASE_GB = 0.5
+"""Device memory reserved on CUDA besides the particles' share (Taichi's own), GB."""
+
+
+def device_memory_gb(fluid_particles: int | None) -> float:
+    """The CUDA memory pool for a run of ``fluid_particles`` (:data:`GPU_BYTES_PER_PARTICLE`
+    each, plus :data:`GPU_BASE_GB`; at least Taichi's 1 GB), GB."""
+    particles = fluid_particles or 0
+    return max(1.0, GPU_BASE_GB + particles * GPU_BYTES_PER_PARTICLE / 2**30)
+
+
 def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     """Start (or restart, if the settings changed) the Taichi runtime.
 
     With ``threads`` unset, a CPU run of ``fluid_particles`` gets
-    :func:`default_threads` of them, and a call that gives no count every core.
+    :func:`default_threads` of them, and a call that gives no count every core. On
+    CUDA the memory pool is sized for one solver of ``fluid_particles``
+    (:func:`device_memory_gb`); a later call for more particles than the pool was sized
+    for restarts the runtime.
     Restarting frees every field allocated before, so callers build their
     solver after this call.
     """
-    global _active
+    global _active, _active_pool_gb
     if runtime.threads is None and runtime.arch == "cpu" and fluid_particles is not None:
         runtime = dataclasses.replace(runtime, threads=default_threads(fluid_particles, cores()))
-    if _active == runtime:
+    pool = device_memory_gb(fluid_particles) if runtime.arch == "cuda" else 0.0
+    if _active == runtime and _active_pool_gb >= pool:
         return
     options: dict = {
         "arch": _ARCHES[runtime.arch],
@@ -96,6 +120,8 @@ def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     }
     if runtime.threads is not None:
         options["cpu_max_num_threads"] = runtime.threads
+    if pool:
+        options["device_memory_GB"] = pool
     if _active is not None:
         ti.reset()
     quiet = (
@@ -104,18 +130,18 @@ def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     with quiet:
         ti.init(**options)  # prints "[Taichi] Starting on arch=..."
     if runtime.arch != "cpu" and ti.lang.impl.current_cfg().arch == ti.cpu:
-        _active = None
+        _active, _active_pool_gb = None, 0.0
         raise ArchUnavailable(f"arch {runtime.arch!r} is not available on this machine")
-    _active = runtime
+    _active, _active_pool_gb = runtime, pool
 
 
 def reset() -> None:
     """Stop the Taichi runtime, freeing every field (Taichi frees a field only so); the
     next :func:`init` starts it afresh, its kernels from the offline cache."""
-    global _active
+    global _active, _active_pool_gb
     if _active is not None:
         ti.reset()
-        _active = None
+        _active, _active_pool_gb = None, 0.0
 
 
 def threads_in_use() -> int:

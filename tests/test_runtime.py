@@ -85,3 +85,49 @@ def test_a_small_solver_runs_serially_unless_threads_are_asked():
     Solver(config.replace(runtime={"threads": 2}))
     assert runtime.active().threads == 2 and not runtime.serial_loops()
     assert runtime.threads_in_use() == 2
+
+
+def field_bytes(root: object) -> int:
+    """Bytes of every Taichi field reachable from ``root``'s attributes."""
+    import math
+
+    import taichi as ti
+    from taichi.lang.field import Field
+
+    sizes = {ti.f32: 4, ti.f64: 8, ti.i32: 4, ti.i64: 8}
+    seen, stack, total = set(), [root], 0
+    while stack:
+        item = stack.pop()
+        if id(item) in seen:
+            continue
+        seen.add(id(item))
+        if isinstance(item, Field):
+            entries = getattr(item, "n", 1) * getattr(item, "m", 1)
+            total += math.prod(item.shape) * entries * sizes[item.dtype]
+        elif isinstance(item, list | tuple):
+            stack.extend(item)
+        elif hasattr(item, "__dict__") and type(item).__module__.startswith("taichi_sph"):
+            stack.extend(vars(item).values())
+    return total
+
+
+def test_the_cuda_memory_pool_holds_a_solvers_fields_with_room_to_spare():
+    # On CUDA Taichi reserves its whole memory pool at start and every field comes out
+    # of it (1 GB unless told): the pool asked for must hold the fields, which are here
+    # summed on the CPU for the improved preset in f64 at 100 x 10 (the most bytes per
+    # fluid particle: its walls and grid are a larger share at small sizes), with at
+    # least half as much again for Taichi's own and for fields added later.
+    from taichi_sph.solver import Solver
+
+    from .helpers import small_config
+
+    config = small_config(case={"nx": 100}).replace(
+        scheme={"name": "improved"}, runtime={"precision": "f64"}
+    )
+    solver = Solver(config)
+    measured = field_bytes(solver)
+    assert measured > 500 * solver.n_fluid  # the walk found the particles' fields
+    assert 1.5 * measured <= runtime.GPU_BYTES_PER_PARTICLE * solver.n_fluid
+    assert runtime.device_memory_gb(None) == runtime.device_memory_gb(1000) == 1.0
+    per_particle_gb = measured / solver.n_fluid / 2**30
+    assert 1.5 * per_particle_gb * 10**6 < runtime.device_memory_gb(10**6) < 3.0  # 2.4 GB
