@@ -5,7 +5,8 @@
 #   1. the bench at about 10^6 particles, improved preset, lists laid out by columns
 #      (the GPU default) and by rows: the target figure and the layout's worth;
 #   2. the same lock exchange (100 x 10, improved, to t* = 4) on the GPU and on the
-#      CPU, their fronts compared (benchmarks/compare_runs.py);
+#      CPU, their fronts compared (benchmarks/compare_runs.py), and on the GPU again,
+#      bit for bit (whether a GPU run repeats itself);
 #   3. the kernel profiler at 10^6 particles: a step's time in kernels against its wall
 #      time (what launches and read-backs cost);
 #   4. the bench at 500 x 50, both presets; 5. the rest of the sweep.
@@ -56,6 +57,9 @@ lock=(python3 -m taichi_sph.cli run lock-exchange --nx 100 --scheme improved --t
 stage "lock-$arch" 120 "${lock[@]}" --arch "$arch" --out "$out/lock-$arch.nc"
 stage lock-cpu 60 "${lock[@]}" --arch cpu --out "$out/lock-cpu.nc"
 stage compare 10 python3 benchmarks/compare_runs.py "$out/lock-$arch.nc" "$out/lock-cpu.nc"
+stage "lock-$arch-again" 60 "${lock[@]}" --arch "$arch" --out "$out/lock-$arch-again.nc"
+stage same-bits 10 python3 benchmarks/compare_runs.py --exact "$out/lock-$arch.nc" \
+    "$out/lock-$arch-again.nc"
 stage "profile-$big" 90 python3 benchmarks/kernel_profile.py --arch "$arch" --nx "$big" \
     --steps 100 --warmup 20
 stage bench-500 120 "${bench[@]}" --nx 500 --json "$out/bench-500.json"
