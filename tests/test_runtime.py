@@ -131,3 +131,22 @@ def test_the_cuda_memory_pool_holds_a_solvers_fields_with_room_to_spare():
     assert runtime.device_memory_gb(None) == runtime.device_memory_gb(1000) == 1.0
     per_particle_gb = measured / solver.n_fluid / 2**30
     assert 1.5 * per_particle_gb * 10**6 < runtime.device_memory_gb(10**6) < 3.0  # 2.4 GB
+
+
+def test_a_cuda_start_asks_taichi_for_a_pool_sized_for_the_run(monkeypatch):
+    # The pool is Taichi's to reserve at start: the options handed to ti.init carry it
+    # (recorded here, where no CUDA start can happen).
+    asked = []
+
+    def record(**options):
+        asked.append(options)
+        raise RuntimeError("recorded, not started")
+
+    runtime.reset()
+    monkeypatch.setattr(runtime.ti, "init", record)
+    with pytest.raises(RuntimeError, match="recorded"):
+        runtime.init(RuntimeConfig(arch="cuda"), 10**6)
+    monkeypatch.undo()
+    runtime.reset()
+    assert asked[0]["device_memory_GB"] == runtime.device_memory_gb(10**6)
+    assert asked[0]["arch"] == runtime.ti.cuda
