@@ -24,6 +24,8 @@ import dataclasses
 import os
 import time
 
+from taichi_sph.config import ARCHES, NEIGHBOUR_LAYOUTS
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -32,10 +34,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300, help="profiled steps (default 300)")
     parser.add_argument("--warmup", type=int, default=60, help="untimed steps first")
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--arch", default="cpu", help="cpu (default) or cuda")
-    parser.add_argument(
-        "--neighbour-layout", default="auto", help="auto (default), rows or columns"
-    )
+    parser.add_argument("--arch", choices=ARCHES, default="cpu")
+    parser.add_argument("--neighbour-layout", choices=NEIGHBOUR_LAYOUTS, default="auto")
     parser.add_argument(
         "--no-energy-budget", action="store_true", help="output.energy_budget = false"
     )

@@ -94,12 +94,18 @@ def variant_config(name: str, precision: str, threads: int) -> SimulationConfig:
     )
 
 
-def golden_hash(config: SimulationConfig) -> str:
-    """SHA-256 of a tiny run's final snapshot arrays, step count and time."""
+def tiny_run(config: SimulationConfig) -> Solver:
+    """A golden variant's run: settled, the gate removed, :data:`RUN_SECONDS` on."""
     solver = Solver(config)
     solver.settle()
     solver.remove_gate()
     solver.advance_to(RUN_SECONDS)
+    return solver
+
+
+def golden_hash(config: SimulationConfig) -> str:
+    """SHA-256 of a tiny run's final snapshot arrays, step count and time."""
+    solver = tiny_run(config)
     snap = solver.snapshot()
     sha = hashlib.sha256(f"{solver.step_count}|{solver.time!r}|{solver.n_boundary}|".encode())
     for name in ("x", "z", "u", "w", "density", "pressure", "boundary_x", "boundary_z"):
@@ -125,10 +131,7 @@ def test_neighbour_lists_laid_out_by_columns_give_the_same_run_to_round_off():
     runs = {}
     for layout in ("rows", "columns"):
         config = variant_config("paper", "f64", 1).replace(runtime={"neighbour_layout": layout})
-        solver = Solver(config)
-        solver.settle()
-        solver.remove_gate()
-        solver.advance_to(RUN_SECONDS)
+        solver = tiny_run(config)
         runs[layout] = solver.step_count, solver.snapshot()
     (rows_steps, rows), (columns_steps, columns) = runs["rows"], runs["columns"]
     assert rows_steps == columns_steps
