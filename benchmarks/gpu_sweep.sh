@@ -61,7 +61,7 @@ stage "lock-$arch-again" 60 "${lock[@]}" --arch "$arch" --out "$out/lock-$arch-a
 stage same-bits 10 python3 benchmarks/compare_runs.py --exact "$out/lock-$arch.nc" \
     "$out/lock-$arch-again.nc"
 stage "profile-$big" 90 python3 benchmarks/kernel_profile.py --arch "$arch" --nx "$big" \
-    --steps 100 --warmup 20
+    --steps 100 --warmup 50
 stage bench-500 120 "${bench[@]}" --nx 500 --json "$out/bench-500.json"
 stage "bench-$big-paper" 90 "${bench[@]}" --nx "$big" --scheme paper \
     --json "$out/bench-$big-paper.json"
