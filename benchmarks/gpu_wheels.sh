@@ -3,6 +3,8 @@
 # machine, which reaches none: saves the wheels it lacks (Taichi, as installed here, and
 # dill, Taichi's one dependency missing from that machine's image) for its Python 3.12
 # into .whl/ (git-ignored, about 55 MB: carry it, `carry: [".whl"]`).
+# netCDF4 is not among them (the image lacks it, and its wheels would take the carry
+# past 64 MiB): the check writes no netCDF (benchmarks/compare_runs.py --run).
 #   benchmarks/gpu_wheels.sh
 set -euo pipefail
 taichi=$(python -c "import importlib.metadata as m; print(m.version('taichi'))")
