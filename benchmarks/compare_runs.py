@@ -42,7 +42,8 @@ def compare(a: xr.Dataset, b: xr.Dataset, tolerance: float, exact: bool) -> bool
         fa = a["front_position"].isel(current=current).sel(t_star=common).values
         fb = b["front_position"].isel(current=current).sel(t_star=common).values
         both = np.isfinite(fa) & np.isfinite(fb)
-        gap = float(np.max(np.abs(fa[both] - fb[both]))) if both.any() else np.nan
+        # no front found in both at any common time: nothing agrees (a failed run)
+        gap = float(np.max(np.abs(fa[both] - fb[both]))) if both.any() else np.inf
         worst = max(worst, gap)
         print(
             f"current {current}: {both.sum()} common output times, largest front "
@@ -55,8 +56,8 @@ def compare(a: xr.Dataset, b: xr.Dataset, tolerance: float, exact: bool) -> bool
     return verdict == "within" and not (exact and differing)
 
 
-def run_on(arch: str, args: argparse.Namespace) -> xr.Dataset:
-    """The lock exchange of ``args`` on ``arch``, its dataset in memory."""
+def run_on(arch: str, args: argparse.Namespace):
+    """The lock exchange of ``args`` on ``arch`` (its dataset in memory)."""
     import taichi_sph
     from taichi_sph.config import SimulationConfig
 
@@ -68,7 +69,7 @@ def run_on(arch: str, args: argparse.Namespace) -> xr.Dataset:
     )
     result = taichi_sph.run(config)
     print(f"{arch}: {result.status}", flush=True)
-    return result.dataset
+    return result
 
 
 def main() -> int:
@@ -87,7 +88,8 @@ def main() -> int:
     )
     args = parser.parse_args()
     if args.run:
-        runs = [(arch, run_on(arch, args)) for arch in args.run]
+        results = [(arch, run_on(arch, args)) for arch in args.run]
+        runs = [(arch, result.dataset) for arch, result in results]
         if args.save:
             np.savez(
                 args.save,
@@ -97,7 +99,7 @@ def main() -> int:
                     for k, (arch, ds) in enumerate(runs)
                 },
             )
-        agree = True
+        agree = all(result.status == "completed" for _, result in results)
         for arch, ds in runs[1:]:
             print(f"== {runs[0][0]} against {arch}")
             agree &= compare(runs[0][1], ds, args.tolerance, args.exact or arch == runs[0][0])
