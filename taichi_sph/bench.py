@@ -196,7 +196,8 @@ def measure(
 
 HEADER = (
     f"{'nx':>5} {'scheme':>9} {'particles':>9} {'steps':>5} {'rebuilds':>8} "
-    f"{'Mparticle-steps/s (min-max)':>28} {'s/step':>8} {'wall s/sim s':>12} {'x paper':>8} "
+    f"{'Mparticle-steps/s (min-max)':>28} {'spread':>6} {'s/step':>8} {'wall s/sim s':>12} "
+    f"{'x paper':>8} "
     f"{'compile s':>10} {'peak MB':>8} {'arch':>5} {'prec':>4} {'thr':>3} {'lists':>7}"
 )
 
@@ -209,7 +210,8 @@ def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
     )
     line = (
         f"{r.nx:>5} {r.scheme:>9} {r.particles:>9} {r.steps:>5} {r.rebuilds:>8} {rates:>28} "
-        f"{r.seconds_per_step:>8.4f} {r.wall_seconds_per_simulated_second:>12.1f} "
+        f"{f'+-{100 * r.spread:.0f}%':>6} {r.seconds_per_step:>8.4f} "
+        f"{r.wall_seconds_per_simulated_second:>12.1f} "
         f"{r.speedup_vs_paper:>8.1f} {r.compile_seconds_warm:>10.1f} "
         f"{r.peak_memory_bytes / 2**20:>8.0f} {r.arch:>5} {r.precision:>4} {r.threads:>3} "
         f"{r.neighbour_layout:>7}"

@@ -36,6 +36,7 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
     first = tmp_path / "first.json"
     assert main([*tiny, "--warmup", "1", "--json", str(first)]) == 0
     rows = json.loads(first.read_text())["results"]
+    printed = capsys.readouterr().out
     assert [row["scheme"] for row in rows] == ["paper", "improved"]
     for row in rows:
         assert set(row) == KEYS
@@ -48,6 +49,13 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
         assert sorted(row["repeats"])[1] == row["particle_steps_per_second"]  # the median
         assert 0 < row["time_step"] < 0.01
         assert row["rebuilds"] >= 0
+        # the table's spread: half the range of the repeats over their median, in %
+        low, high = row["particle_steps_per_second_min"], row["particle_steps_per_second_max"]
+        spread = 50 * (high - low) / row["particle_steps_per_second"]
+        (line,) = [
+            line for line in printed.splitlines() if line.split()[:2] == ["40", row["scheme"]]
+        ]
+        assert f"+-{spread:.0f}%" in line.split()
     plot = tmp_path / "scaling.png"
     again = ["--scheme", "paper", "--warmup", "0", "--compare", str(first), "--plot", str(plot)]
     assert main([*tiny, *again]) == 0

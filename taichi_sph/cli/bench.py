@@ -1,5 +1,5 @@
 """``taichi-sph bench``: throughput of the lock exchange per scheme preset, repeated
-within one call (median, min and max), and the wall time per simulated second."""
+within one call (median, min and max, spread), and the wall time per simulated second."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ def add_parser(commands) -> None:
         "bench",
         help="throughput of the s = 0.91 lock exchange (particle-steps per second)",
         description="Each size and preset in a fresh process: a warm-up, then --repeat timed "
-        "windows; prints the median with the min and max, and the wall time per simulated "
+        "windows; prints the median with the min and max, their spread (half the range over "
+        "the median), and the wall time per simulated "
         "second with the preset's own time step.",
     )
     bench.add_argument(
