@@ -51,7 +51,7 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
         assert row["rebuilds"] >= 0
         # the table's spread: half the range of the repeats over their median, in %
         low, high = row["particle_steps_per_second_min"], row["particle_steps_per_second_max"]
-        spread = 50 * (high - low) / row["particle_steps_per_second"]
+        spread = 100 * (0.5 * (high - low) / row["particle_steps_per_second"])
         (line,) = [
             line for line in printed.splitlines() if line.split()[:2] == ["40", row["scheme"]]
         ]
