@@ -12,6 +12,11 @@ Speed is measured here, never in a test. Each size and preset runs in its own
 spawned process, so peak memory and compile times belong to it alone. The figure of
 merit is particle-steps per second (fluid and wall particles, as PySPH counts them;
 fluid-particle-steps are in the JSON too) and the wall time per simulated second.
+
+Each window's CPU time (all the process's threads) is kept beside its wall time: the
+table's ``cpu+-`` is its spread and ``busy`` the median share of the wall time the
+threads computed rather than waited (CPU time over wall time times threads), so a call
+shows whether a slow window did more work or waited longer.
 """
 
 from __future__ import annotations
@@ -75,6 +80,12 @@ class BenchResult:
     """How the neighbour lists lie in memory (``runtime.neighbour_layout``)."""
     repeats: list[float] = field(default_factory=list)
     """Particle-steps per second of every timed window, in order."""
+    cpu_seconds: list[float] = field(default_factory=list)
+    """CPU time of the process (all its threads) in every timed window, s, in order:
+    the work done, whatever the wall time spent waiting."""
+    steal_shares: list[float | None] = field(default_factory=list)
+    """Share of the machine's CPU time its hypervisor took in every timed window (steal
+    in ``/proc/stat``; None where that is not known)."""
 
     @property
     def spread(self) -> float:
@@ -84,6 +95,30 @@ class BenchResult:
             * (self.particle_steps_per_second_max - self.particle_steps_per_second_min)
             / (self.particle_steps_per_second)
         )
+
+    @property
+    def cpu_spread(self) -> float | None:
+        """Half the range of the windows' CPU times over their median (None without
+        them)."""
+        if not self.cpu_seconds:
+            return None
+        return (
+            0.5
+            * (max(self.cpu_seconds) - min(self.cpu_seconds))
+            / statistics.median(self.cpu_seconds)
+        )
+
+    @property
+    def busy_shares(self) -> list[float]:
+        """Per window, the process's CPU time over its wall time times its threads: the
+        share of the time the threads computed rather than waited (empty on a GPU or
+        without CPU times)."""
+        if not self.threads or not self.cpu_seconds:
+            return []
+        walls = [self.particles * self.steps / rate for rate in self.repeats]
+        return [
+            cpu / (wall * self.threads) for cpu, wall in zip(self.cpu_seconds, walls, strict=True)
+        ]
 
 
 def _measure(
@@ -115,14 +150,17 @@ def _measure(
         ti.sync()
         return solver, time.perf_counter() - start
 
-    def timed(count: int) -> tuple[float, float]:
+    def timed(count: int) -> tuple[float, float, float, float | None]:
+        # wall s, simulated s, CPU s and the hypervisor's steal share of `count` steps
         solver.restore_state(warmed_up)
         ti.sync()
-        began, start = solver.time, time.perf_counter()
+        ticks = machine_ticks()
+        began, cpu, start = solver.time, time.process_time(), time.perf_counter()
         for _ in range(count):
             solver.step()
         ti.sync()
-        return time.perf_counter() - start, solver.time - began
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+        return wall, solver.time - began, cpu, steal_share(ticks, machine_ticks())
 
     _, cold = build_and_step()
     # a second run, as a new process would start it: the first solver's fields freed (so
@@ -134,7 +172,7 @@ def _measure(
         solver.step()
     warmed_up = solver.save_state()
     if steps is None:
-        probe, _ = timed(20)
+        probe, *_ = timed(20)
         steps = max(10, math.ceil(window / (probe / 20)))
     sort, rebuilds = solver.neighbourhood.sort, []
 
@@ -145,10 +183,10 @@ def _measure(
     solver.neighbourhood.sort = counted_sort
     windows = [timed(steps) for _ in range(repeats)]
     particles = solver.n_fluid + solver.n_boundary
-    rates = [particles * steps / elapsed for elapsed, _ in windows]
+    rates = [particles * steps / elapsed for elapsed, *_ in windows]
     median = statistics.median(rates)
-    elapsed = statistics.median(e for e, _ in windows)
-    simulated = sum(s for _, s in windows) / repeats
+    elapsed = statistics.median(e for e, *_ in windows)
+    simulated = sum(s for _, s, *_ in windows) / repeats
     per_simulated = elapsed / simulated
     paper = PAPER_SECONDS_PER_SIMULATED_SECOND * particles / PAPER_PARTICLES
     return BenchResult(
@@ -173,7 +211,37 @@ def _measure(
         threads=solver_threads,
         neighbour_layout=runtime.neighbour_layout(runtime_config),
         repeats=rates,
+        cpu_seconds=[cpu for *_, cpu, _ in windows],
+        steal_shares=[steal for *_, steal in windows],
     )
+
+
+def cpu_ticks(proc_stat: str) -> tuple[int, int]:
+    """``(steal, total)`` clock ticks of all CPUs from the text of ``/proc/stat`` (its
+    ``cpu`` line: user, nice, system, idle, iowait, irq, softirq, steal, ...; guest time
+    is already inside user and nice)."""
+    for line in proc_stat.splitlines():
+        fields = line.split()
+        if fields and fields[0] == "cpu":
+            ticks = [int(value) for value in fields[1:9]]
+            return (ticks[7] if len(ticks) == 8 else 0), sum(ticks)
+    raise ValueError("no 'cpu' line in /proc/stat")
+
+
+def machine_ticks() -> tuple[int, int] | None:
+    """:func:`cpu_ticks` of this machine now (None where there is no ``/proc/stat``)."""
+    try:
+        return cpu_ticks(Path("/proc/stat").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def steal_share(before: tuple[int, int] | None, after: tuple[int, int] | None) -> float | None:
+    """The share of the machine's CPU ticks between two :func:`machine_ticks` readings
+    that the hypervisor took (None if unknown or no tick passed)."""
+    if before is None or after is None or after[1] <= before[1]:
+        return None
+    return (after[0] - before[0]) / (after[1] - before[1])
 
 
 def measure(
@@ -196,10 +264,15 @@ def measure(
 
 HEADER = (
     f"{'nx':>5} {'scheme':>9} {'particles':>9} {'steps':>5} {'rebuilds':>8} "
-    f"{'Mparticle-steps/s (min-max)':>28} {'spread':>6} {'s/step':>8} {'wall s/sim s':>12} "
+    f"{'Mparticle-steps/s (min-max)':>28} {'spread':>6} {'cpu+-':>6} {'busy':>4} "
+    f"{'s/step':>8} {'wall s/sim s':>12} "
     f"{'x paper':>8} "
     f"{'compile s':>10} {'peak MB':>8} {'arch':>5} {'prec':>4} {'thr':>3} {'lists':>7}"
 )
+
+
+def _percent(share: float | None, prefix: str = "") -> str:
+    return "-" if share is None else f"{prefix}{100 * share:.0f}%"
 
 
 def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
@@ -210,7 +283,9 @@ def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
     )
     line = (
         f"{r.nx:>5} {r.scheme:>9} {r.particles:>9} {r.steps:>5} {r.rebuilds:>8} {rates:>28} "
-        f"{f'+-{100 * r.spread:.0f}%':>6} {r.seconds_per_step:>8.4f} "
+        f"{f'+-{100 * r.spread:.0f}%':>6} {_percent(r.cpu_spread, '+-'):>6} "
+        f"{_percent(statistics.median(r.busy_shares) if r.busy_shares else None):>4} "
+        f"{r.seconds_per_step:>8.4f} "
         f"{r.wall_seconds_per_simulated_second:>12.1f} "
         f"{r.speedup_vs_paper:>8.1f} {r.compile_seconds_warm:>10.1f} "
         f"{r.peak_memory_bytes / 2**20:>8.0f} {r.arch:>5} {r.precision:>4} {r.threads:>3} "

@@ -2,8 +2,11 @@
 repeat included. No test asserts a speed: speed is measured by `taichi-sph bench`."""
 
 import json
+import statistics
 
-from taichi_sph.bench import read_json
+import pytest
+
+from taichi_sph.bench import cpu_ticks, read_json, steal_share
 from taichi_sph.cli import main
 
 KEYS = {
@@ -28,6 +31,8 @@ KEYS = {
     "threads",
     "neighbour_layout",
     "repeats",
+    "cpu_seconds",
+    "steal_shares",
 }
 
 
@@ -56,6 +61,13 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
             line for line in printed.splitlines() if line.split()[:2] == ["40", row["scheme"]]
         ]
         assert f"+-{spread:.0f}%" in line.split()
+        # every window's CPU time; the table's cpu+- and busy columns computed from them
+        cpu = row["cpu_seconds"]
+        assert len(cpu) == len(row["steal_shares"]) == 3 and min(cpu) > 0
+        cpu_spread = 100 * (0.5 * (max(cpu) - min(cpu)) / statistics.median(cpu))
+        walls = [row["particles"] * 3 / rate for rate in row["repeats"]]
+        busy = 100 * statistics.median(c / (w * 1) for c, w in zip(cpu, walls, strict=True))
+        assert line.split()[8:10] == [f"+-{cpu_spread:.0f}%", f"{busy:.0f}%"]
     plot = tmp_path / "scaling.png"
     again = ["--scheme", "paper", "--warmup", "0", "--compare", str(first), "--plot", str(plot)]
     assert main([*tiny, *again]) == 0
@@ -77,3 +89,15 @@ def test_a_bench_json_of_0_3_reads_as_the_paper_scheme(tmp_path):
 def test_bench_rejects_bad_sizes(capsys):
     assert main(["bench", "--nx", "11"]) == 2
     assert "nx must be" in capsys.readouterr().err
+
+
+def test_steal_share_from_proc_stat():
+    # /proc/stat's cpu line: user nice system idle iowait irq softirq steal guest guest_nice
+    before = cpu_ticks("cpu  100 0 20 800 5 0 5 10 0 0\ncpu0 50 0 10 400 2 0 3 5 0 0\n")
+    after = cpu_ticks("cpu  160 0 30 900 5 0 5 40 0 0\ncpu0 80 0 15 450 2 0 3 20 0 0\n")
+    assert before == (10, 940) and after == (40, 1140)
+    assert steal_share(before, after) == pytest.approx(30 / 200)
+    assert steal_share(None, after) is None and steal_share(after, after) is None
+    assert cpu_ticks("cpu  1 2 3 4 5 6 7\n") == (0, 28)  # kernels before 2.6.11: no steal
+    with pytest.raises(ValueError, match="no 'cpu' line"):
+        cpu_ticks("intr 1 2 3\n")
