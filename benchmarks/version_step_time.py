@@ -10,9 +10,10 @@ The s = 0.91 lock exchange straight after gate removal, 2 threads: ``--warmup`` 
 then the state is saved and restored before each of ``--windows`` windows of the same
 ``--steps`` steps, each taken at the stable step read back from the solver
 (``Solver.step(solver.time_step())``, which every version has). Prints the version, the
-size, the preset, the budget and each window's ms per step. 0.3.1 has no energy budget
-(``--energy-budget`` is refused there) and its improved preset is the later
-``improved-0.6``.
+size, the preset, the budget, each window's wall ms per step and its CPU ms per step
+(all the process's threads: the work done, without the time the threads waited). 0.3.1
+has no energy budget (``--energy-budget`` is refused there) and its improved preset is
+the later ``improved-0.6``.
 """
 
 import argparse
@@ -64,18 +65,22 @@ def main() -> None:
     for _ in range(args.windows):
         solver.restore_state(state)
         ti.sync()
-        start = time.perf_counter()
+        cpu, start = time.process_time(), time.perf_counter()
         for _ in range(args.steps):
             solver.step(solver.time_step())
         ti.sync()
-        windows.append((time.perf_counter() - start) / args.steps * 1e3)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+        windows.append((wall / args.steps * 1e3, cpu / args.steps * 1e3))
     budget = getattr(solver.config.output, "energy_budget", False)
     print(
         taichi_sph.__version__,
         args.nx,
         args.scheme,
         "budget" if budget else "no-budget",
-        " ".join(f"{ms:.2f}" for ms in windows),
+        "wall",
+        " ".join(f"{wall:.2f}" for wall, _ in windows),
+        "cpu",
+        " ".join(f"{cpu:.2f}" for _, cpu in windows),
     )
 
 

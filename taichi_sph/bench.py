@@ -99,8 +99,8 @@ class BenchResult:
     @property
     def cpu_spread(self) -> float | None:
         """Half the range of the windows' CPU times over their median (None without
-        them)."""
-        if not self.cpu_seconds:
+        them, and on a GPU, where the host's CPU time is not the work)."""
+        if not self.threads or not self.cpu_seconds:
             return None
         return (
             0.5

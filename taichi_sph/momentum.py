@@ -28,12 +28,13 @@ def multiphase_pressure_term(p_i, volume_i, p_j, volume_j):
 @ti.func
 def artificial_viscosity(alpha, signal_speed, v_ij, r_ij, r, rho_mean):
     """Monaghan (2005) ``Pi_ij = -alpha v_sig (v_ij . r_ij) / (rho_bar |r_ij|)`` when
-    approaching, else 0 (SCHEME.md "artificial viscosity")."""
-    vr = v_ij.dot(r_ij)
-    value = 0.0
-    if vr < 0.0:
-        value = -alpha * signal_speed * vr / (rho_mean * r)
-    return value
+    approaching, else 0 (SCHEME.md "artificial viscosity"): ``v_ij . r_ij`` capped at
+    zero, with no branch. Whether a pair approaches is a coin toss once the flow is
+    stirred; a branch there (or a select, which the compiler turns back into one around
+    the division) was mispredicted so often that the force pass took 1.3-1.4 times as
+    long late in a lock exchange (docs/performance.md, version 0.7.8)."""
+    vr = ti.min(v_ij.dot(r_ij), 0.0)
+    return -alpha * signal_speed * vr / (rho_mean * r)
 
 
 @ti.func

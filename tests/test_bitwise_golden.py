@@ -1,14 +1,23 @@
 """Golden hashes: tiny runs over every compile-time branch of the solver give the very
 bits they gave when the hashes were recorded (``tests/data/golden_hashes.json``).
 
+The bits belong to a CPU: Taichi compiles for the host (its instruction set, and the
+compiler's cost model for that model of CPU), and fast math lets the compiler group
+sums by what it emits. The same commit gave other bits on the project's AMD EPYC VM
+than on its Intel Xeon VM in all 20 variants. So the hashes are kept per CPU
+(:func:`cpu_key`), and on a CPU with none recorded these tests are skipped, saying so;
+``test_regression`` checks the results to round-off on any CPU.
+
 A refactor that moves code must keep them; a physics change that means to change
 results re-records them, says so in its commit and in ``docs/performance.md``
-("Golden hashes"), and still passes ``test_regression``'s tolerances. Re-record with
-``python -m tests.test_bitwise_golden``.
+("Golden hashes"), and still passes ``test_regression``'s tolerances. Record (or
+re-record) this CPU's with ``python -m tests.test_bitwise_golden``; the other CPUs'
+sets stay as they are, and must be dropped if the bits were meant to change.
 """
 
 import hashlib
 import json
+import platform
 from pathlib import Path
 
 import numpy as np
@@ -113,13 +122,67 @@ def golden_hash(config: SimulationConfig) -> str:
     return sha.hexdigest()
 
 
+def cpu_key(cpuinfo: str | None = None) -> str:
+    """The CPU the bits belong to: vendor, family and model (which set the compiler's
+    target) and the widest vector instructions, from ``/proc/cpuinfo`` (``cpuinfo``:
+    its text; elsewhere the platform's processor name)."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return f"{platform.machine()}/{platform.processor() or 'unknown'}"
+    fields: dict[str, str] = {}
+    for line in cpuinfo.splitlines():
+        name, _, value = line.partition(":")
+        fields.setdefault(name.strip(), value.strip())
+    flags = set(fields.get("flags", "").split())
+    vectors = next((v for v in ("avx512f", "avx2", "avx", "sse2") if v in flags), "none")
+    parts = (fields.get(k, "?") for k in ("vendor_id", "cpu family", "model"))
+    return "/".join((*parts, vectors))
+
+
+def model_name() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), for the record."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return platform.processor() or platform.machine()
+    names = [line.partition(":")[2].strip() for line in lines if line.startswith("model name")]
+    return names[0] if names else platform.machine()
+
+
+def recorded_hashes() -> dict[str, str] | None:
+    """This CPU's golden hashes, or None if none were recorded on one like it."""
+    host = json.loads(GOLDEN.read_text())["hosts"].get(cpu_key())
+    return None if host is None else host["hashes"]
+
+
 CASES = [(name, precision) for precision in RUNTIMES for name in VARIANTS]
 
 
 @pytest.mark.parametrize(("name", "precision"), CASES, ids=[f"{n}-{p}" for n, p in CASES])
 def test_tiny_run_gives_the_recorded_bits(name, precision):
-    expected = json.loads(GOLDEN.read_text())["hashes"][f"{name}/{precision}"]
-    assert golden_hash(variant_config(name, precision, RUNTIMES[precision])) == expected
+    hashes = recorded_hashes()
+    if hashes is None:
+        pytest.skip(
+            f"no golden hashes recorded on this CPU ({cpu_key()}); test_regression checks "
+            "the results to round-off. Record them from a commit that passes on a recorded "
+            "CPU: python -m tests.test_bitwise_golden"
+        )
+    assert (
+        golden_hash(variant_config(name, precision, RUNTIMES[precision]))
+        == hashes[f"{name}/{precision}"]
+    )
+
+
+def test_the_cpu_key_names_vendor_family_model_and_vectors():
+    xeon = (
+        "vendor_id\t: GenuineIntel\ncpu family\t: 6\nmodel\t\t: 85\nflags\t\t: fpu avx2 avx512f\n"
+    )
+    epyc = "vendor_id\t: AuthenticAMD\ncpu family\t: 25\nmodel\t\t: 1\nflags\t\t: fpu avx avx2\n"
+    # a second processor's block repeats the fields: the first one's are taken
+    assert cpu_key(xeon + "\n" + epyc) == "GenuineIntel/6/85/avx512f"
+    assert cpu_key(epyc) == "AuthenticAMD/25/1/avx2"
 
 
 def test_neighbour_lists_laid_out_by_columns_give_the_same_run_to_round_off():
@@ -151,7 +214,11 @@ if __name__ == "__main__":
         f"{name}/{precision}": golden_hash(variant_config(name, precision, RUNTIMES[precision]))
         for name, precision in CASES
     }
-    notes = {k: v for k, v in json.loads(GOLDEN.read_text()).items() if k != "hashes"}
-    record = {**notes, "recorded_on": commit, "hashes": hashes}
+    record = json.loads(GOLDEN.read_text())
+    record["hosts"][cpu_key()] = {
+        "cpu": model_name(),
+        "recorded_on": commit,
+        "hashes": hashes,
+    }
     GOLDEN.write_text(json.dumps(record, indent=1) + "\n")
-    print(f"wrote {GOLDEN}")
+    print(f"wrote this CPU's hashes ({cpu_key()}) to {GOLDEN}")

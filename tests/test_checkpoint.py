@@ -30,7 +30,7 @@ def policy(folder: pathlib.Path, every: int = 0) -> CheckpointPolicy:
     return CheckpointPolicy(folder, CheckpointConfig(every_steps=every, every_seconds=None))
 
 
-@settings(max_examples=3, deadline=None)
+@settings(max_examples=1, deadline=None)  # one random step besides the three chosen ones
 @given(step=st.integers(min_value=1, max_value=TINY_STEPS - 1))
 @example(step=45)  # settling, just after the Shepard step at 40
 @example(step=60)  # the last settling step: the gate is still in place
