@@ -419,7 +419,9 @@ def test_a_killed_worker_fails_its_run_the_study_goes_on_and_a_rerun_resumes(
         return child
 
     monkeypatch.setattr(Launcher, "start", start_then_kill_the_first)
-    status = open_study(run_study(path, out=out, progress=False)).status
+    # one run at a time, so that the first child started is the nx = 40 run's (two at
+    # a time, the pool's two threads raced to start theirs, and the wrong one was killed)
+    status = open_study(run_study(path, out=out, progress=False, workers=1)).status
     status = status.squeeze(["density_ratio", "depth_ratio"])
     assert str(status.sel(resolution=40).item()).startswith("failed: worker killed by signal 9")
     assert status.sel(resolution=60) == "completed"
