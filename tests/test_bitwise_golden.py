@@ -122,19 +122,28 @@ def golden_hash(config: SimulationConfig) -> str:
     return sha.hexdigest()
 
 
-def cpu_key(cpuinfo: str | None = None) -> str:
-    """The CPU the bits belong to: vendor, family and model (which set the compiler's
-    target) and the widest vector instructions, from ``/proc/cpuinfo`` (``cpuinfo``:
-    its text; elsewhere the platform's processor name)."""
+def cpuinfo_fields(cpuinfo: str | None = None) -> dict[str, str] | None:
+    """The first processor's fields of ``/proc/cpuinfo`` (``cpuinfo``: its text), or
+    None where there is none."""
     if cpuinfo is None:
         try:
             cpuinfo = Path("/proc/cpuinfo").read_text()
         except OSError:
-            return f"{platform.machine()}/{platform.processor() or 'unknown'}"
+            return None
     fields: dict[str, str] = {}
     for line in cpuinfo.splitlines():
         name, _, value = line.partition(":")
         fields.setdefault(name.strip(), value.strip())
+    return fields
+
+
+def cpu_key(cpuinfo: str | None = None) -> str:
+    """The CPU the bits belong to: vendor, family and model (which set the compiler's
+    target) and the widest vector instructions, from ``/proc/cpuinfo`` (``cpuinfo``:
+    its text; elsewhere the platform's processor name)."""
+    fields = cpuinfo_fields(cpuinfo)
+    if fields is None:
+        return f"{platform.machine()}/{platform.processor() or 'unknown'}"
     flags = set(fields.get("flags", "").split())
     vectors = next((v for v in ("avx512f", "avx2", "avx", "sse2") if v in flags), "none")
     parts = (fields.get(k, "?") for k in ("vendor_id", "cpu family", "model"))
@@ -143,12 +152,8 @@ def cpu_key(cpuinfo: str | None = None) -> str:
 
 def model_name() -> str:
     """The CPU's model name (``/proc/cpuinfo``), for the record."""
-    try:
-        lines = Path("/proc/cpuinfo").read_text().splitlines()
-    except OSError:
-        return platform.processor() or platform.machine()
-    names = [line.partition(":")[2].strip() for line in lines if line.startswith("model name")]
-    return names[0] if names else platform.machine()
+    fields = cpuinfo_fields() or {}
+    return fields.get("model name") or platform.processor() or platform.machine()
 
 
 def recorded_hashes() -> dict[str, str] | None:
