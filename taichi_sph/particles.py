@@ -90,15 +90,15 @@ class FluidParticles:
 
     def state(self) -> dict[str, np.ndarray]:
         """The carried fields in slot order, by checkpoint key (:data:`CHECKPOINT_KEYS`)."""
-        return {
-            CHECKPOINT_KEYS.get(name, name): field.to_numpy()
-            for name, field in self.carried_fields().items()
-        }
+        names = tuple(self.carried_fields())
+        arrays = self._read(names, by_id=False)
+        return {CHECKPOINT_KEYS.get(name, name): arrays[name] for name in names}
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
         """Continue from :meth:`state`."""
-        for name, field in self.carried_fields().items():
-            field.from_numpy(state[CHECKPOINT_KEYS.get(name, name)])
+        self.load(
+            **{name: state[CHECKPOINT_KEYS.get(name, name)] for name in self.carried_fields()}
+        )
 
     @ti.kernel
     def clear_term_work(self):
@@ -150,21 +150,89 @@ class FluidParticles:
     def load(self, **arrays: np.ndarray) -> None:
         """Copy numpy arrays into the fields slot by slot: in initial order only until
         the first sort (:meth:`to_numpy` reads back in initial order at any time)."""
-        for name, values in arrays.items():
-            target = getattr(self, name)
-            dtype = np.int32 if target.dtype == ti.i32 else self._dtype
-            target.from_numpy(np.ascontiguousarray(values, dtype=dtype))
+        for layout, packed in self._packings(tuple(arrays)):
+            for name, (_, first, shape) in layout.items():
+                width = int(np.prod(shape, dtype=int))
+                packed[:, first : first + width] = np.reshape(arrays[name], (self.n, width))
+            self._copy_in(tuple(layout.values()), packed)
 
     def to_numpy(self, names: tuple[str, ...]) -> dict[str, np.ndarray]:
         """Named fields as numpy arrays, back in the initial particle order."""
-        ids = self.particle_id.to_numpy()
+        return self._read(names, by_id=True)
+
+    def _read(self, names: tuple[str, ...], by_id: bool) -> dict[str, np.ndarray]:
+        """Named fields as numpy arrays, in initial order (``by_id``) or slot order."""
         out = {}
-        for name in names:
-            values = getattr(self, name).to_numpy()
-            ordered = np.empty_like(values)
-            ordered[ids] = values
-            out[name] = ordered
+        for layout, packed in self._packings(names):
+            self._copy_out(tuple(layout.values()), by_id, packed)
+            for name, (_, first, shape) in layout.items():
+                width = int(np.prod(shape, dtype=int))
+                out[name] = packed[:, first : first + width].reshape((self.n, *shape))
         return out
+
+    def _packings(self, names: tuple[str, ...]) -> list[tuple[dict, np.ndarray]]:
+        """The fields ``names`` packed side by side, one array of columns per element
+        type (so one copy kernel per type, where each field's own ``to_numpy`` or
+        ``from_numpy`` compiles one per field): ``({name: (field, first column, element
+        shape)}, array)`` for each type."""
+        by_type: dict = {}
+        for name in names:
+            field = getattr(self, name)
+            by_type.setdefault(field.dtype, {})[name] = (field, _element_shape(field))
+        packings = []
+        for dtype, fields in by_type.items():
+            layout, first = {}, 0
+            for name, (field, shape) in fields.items():
+                layout[name] = (field, first, shape)
+                first += int(np.prod(shape, dtype=int))
+            packings.append((layout, np.empty((self.n, first), _NUMPY_TYPES[dtype])))
+        return packings
+
+    @ti.kernel
+    def _copy_out(self, layout: ti.template(), by_id: ti.template(), out: ti.types.ndarray()):
+        """Each field of ``layout`` into its columns of ``out`` (row-major within an
+        element), in row ``particle_id`` (``by_id``) or in its slot's row."""
+        for i in range(self.n):
+            row = i
+            if ti.static(by_id):
+                row = self.particle_id[i]
+            for m in ti.static(range(len(layout))):
+                field, first, shape = ti.static(layout[m][0], layout[m][1], layout[m][2])
+                if ti.static(len(shape) == 0):
+                    out[row, first] = field[i]
+                elif ti.static(len(shape) == 1):
+                    for k in ti.static(range(shape[0])):
+                        out[row, first + k] = field[i][k]
+                else:
+                    for r, c in ti.static(ti.ndrange(shape[0], shape[1])):
+                        out[row, first + r * shape[1] + c] = field[i][r, c]
+
+    @ti.kernel
+    def _copy_in(self, layout: ti.template(), packed: ti.types.ndarray()):
+        """The reverse of :meth:`_copy_out`, slot by slot: each field of ``layout`` from
+        its columns of ``packed``."""
+        for i in range(self.n):
+            for m in ti.static(range(len(layout))):
+                field, first, shape = ti.static(layout[m][0], layout[m][1], layout[m][2])
+                if ti.static(len(shape) == 0):
+                    field[i] = packed[i, first]
+                elif ti.static(len(shape) == 1):
+                    for k in ti.static(range(shape[0])):
+                        field[i][k] = packed[i, first + k]
+                else:
+                    for r, c in ti.static(ti.ndrange(shape[0], shape[1])):
+                        field[i][r, c] = packed[i, first + r * shape[1] + c]
+
+
+def _element_shape(field) -> tuple[int, ...]:
+    """The shape of one element of a Taichi field: ``()``, ``(n,)`` or ``(n, m)``."""
+    if not hasattr(field, "ndim"):
+        return ()
+    return (field.n,) if field.ndim == 1 else (field.n, field.m)
+
+
+_NUMPY_TYPES = {ti.f32: np.float32, ti.f64: np.float64, ti.i32: np.int32}
+"""The numpy element type of each Taichi one the particles' fields use."""
 
 
 @ti.data_oriented

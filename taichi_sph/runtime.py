@@ -26,6 +26,17 @@ of two threads' time per step at 100 x 10 (1,000 particles), 0.74-1.06 at 150 x 
 0.7.4")."""
 
 
+KERNEL_CACHE_BYTES = 2**30
+"""Most disk space Taichi's offline cache of compiled kernels may take before it
+deletes the least recently used quarter, bytes (Taichi's own default is 100 MiB; the
+environment variable ``TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES`` overrides this). Every
+particle count, precision, preset and thread count compiles a kernel set of its own,
+about 40 MB in all for one configuration; past the cap, every process that ends
+deletes a quarter of the cache, and the next run of an evicted configuration compiles
+it again (3-4 s for the tests' 40 x 4 run, against 3 s for the whole run from the
+cache). The test suite's kernels take about 1 GB."""
+
+
 def cores() -> int:
     """CPU cores this process may use."""
     try:
@@ -115,6 +126,9 @@ def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
         "default_fp": real_type(runtime.precision),
         "default_ip": ti.i32,
         "offline_cache": runtime.offline_cache,
+        "offline_cache_max_size_of_files": int(
+            os.environ.get("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES") or KERNEL_CACHE_BYTES
+        ),
         "log_level": ti.WARN,
         "random_seed": 0,
     }

@@ -119,7 +119,8 @@ NOT_COMPARED = ("wall_time",)
 
 
 class StopAtStep(StopRequest):
-    """A stop request that 'receives' SIGTERM after ``step`` steps of a fresh run."""
+    """A stop request that 'receives' SIGTERM after ``step`` steps of the run it is given
+    to (of a resumed run: steps after its checkpoint)."""
 
     def __init__(self, step: int) -> None:
         super().__init__()

@@ -6,7 +6,7 @@ import pathlib
 
 import numpy as np
 import pytest
-from hypothesis import example, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from taichi_sph.checkpoint import (
@@ -30,20 +30,29 @@ def policy(folder: pathlib.Path, every: int = 0) -> CheckpointPolicy:
     return CheckpointPolicy(folder, CheckpointConfig(every_steps=every, every_seconds=None))
 
 
-@settings(max_examples=1, deadline=None)  # one random step besides the three chosen ones
+CHOSEN_STOPS = (45, 60, 100)
+"""Steps of TINY to stop at: during settling, just after the Shepard step at 40; the
+last settling step, with the gate still in place; after gate removal, between two
+output times."""
+
+
+@settings(max_examples=1, deadline=None)  # one random step besides the chosen ones
 @given(step=st.integers(min_value=1, max_value=TINY_STEPS - 1))
-@example(step=45)  # settling, just after the Shepard step at 40
-@example(step=60)  # the last settling step: the gate is still in place
-@example(step=100)  # after gate removal, between two output times
 def test_stopped_at_any_step_and_resumed_is_bitwise_identical(
     tmp_path_factory, tiny_reference, step
 ):
+    # One run stopped at each of the steps in turn, each time resumed from the
+    # checkpoint the stop wrote, ends bit for bit as the run that never stopped.
     folder = tmp_path_factory.mktemp("ckpt") / "run.nc.checkpoint"
-    stopped = run(TINY, checkpoints=policy(folder), stop=StopAtStep(step))
-    assert stopped.interrupted and stopped.steps == step
-    assert stopped.checkpoint == step_files(folder)[-1]
-    checkpoint = read_checkpoint(stopped.checkpoint)
-    assert checkpoint.step == step
+    checkpoint, done = None, 0
+    for stop in sorted({*CHOSEN_STOPS, step}):
+        stopped = run(
+            TINY, checkpoints=policy(folder), resume=checkpoint, stop=StopAtStep(stop - done)
+        )
+        assert stopped.interrupted and stopped.steps == stop
+        assert stopped.checkpoint == step_files(folder)[-1]
+        checkpoint, done = read_checkpoint(stopped.checkpoint), stop
+        assert checkpoint.step == stop
     resumed = run(TINY, checkpoints=policy(folder), resume=checkpoint)
     assert resumed.completed and resumed.steps == TINY_STEPS
     assert_same_run(resumed.dataset, tiny_reference)

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 import taichi as ti
 
+from taichi_sph import runtime
+from taichi_sph.config import RuntimeConfig
 from taichi_sph.runtime import real_type
 from taichi_sph.solver import Solver
 from taichi_sph.time_integration import positive_finite
@@ -54,24 +56,29 @@ def test_the_device_clock_takes_the_host_clocks_steps_to_each_output_time(precis
     assert device.advance_to(OUTPUT_TIMES[-1]) == 0
 
 
-def test_settling_steps_leave_the_clock_alone():
-    solver = Solver(variant_config("paper", "f64", 1))
+@pytest.fixture(scope="module")
+def paper_solver() -> Solver:
+    """A paper-preset solver of the golden runs' case, in f64, before any step."""
+    return Solver(variant_config("paper", "f64", 1))
+
+
+def test_settling_steps_leave_the_clock_alone(paper_solver):
+    solver = paper_solver
     solver.settle(until=3)
     assert solver.settled_steps == 3 and solver.time == 0.0
 
 
 @pytest.mark.parametrize("dt", [0.0, -1e-4, float("nan"), float("inf")])
-def test_a_given_time_step_must_be_a_positive_number(dt):
-    solver = Solver(variant_config("paper", "f64", 1))
+def test_a_given_time_step_must_be_a_positive_number(paper_solver, dt):
     with pytest.raises(ValueError, match="give a positive number"):
-        solver.step(dt)
+        paper_solver.step(dt)
 
 
 @pytest.mark.parametrize("precision", ["f32", "f64"])
 def test_positive_finite_reads_the_bits(precision):
     # fast math may fold "x == x" or "x < inf" away, so the device's test of the stable
     # step reads the sign and exponent bits instead
-    Solver(variant_config("paper", precision, 1))  # initialises Taichi for `precision`
+    runtime.init(RuntimeConfig(precision=precision, threads=1))
     real = real_type(precision)
     dtype = np.float32 if precision == "f32" else np.float64
     tiny = float(np.finfo(dtype).tiny)  # the smallest normal number (the CPU flushes subnormals)

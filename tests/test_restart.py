@@ -4,6 +4,7 @@ checkpoint and restart): across a Shepard step, gate removal and output times.""
 import dataclasses
 
 import numpy as np
+import pytest
 
 from taichi_sph.config import scheme_preset
 from taichi_sph.solver import Solver
@@ -25,8 +26,13 @@ def finish(solver: Solver, times: tuple[float, ...] = (0.05, 0.1)) -> bytes:
     return b"".join(a.tobytes() for a in (snap.x, snap.z, snap.u, snap.w, snap.density))
 
 
-def test_restore_during_settling_is_bitwise_identical():
-    reference = finish(Solver(CONFIG))
+@pytest.fixture(scope="module")
+def reference() -> bytes:
+    """:data:`CONFIG` run through without a stop."""
+    return finish(Solver(CONFIG))
+
+
+def test_restore_during_settling_is_bitwise_identical(reference):
     first = Solver(CONFIG)
     first.settle(until=45)  # past the Shepard step at 40, before the one at 80
     state = {k: np.copy(v) for k, v in first.save_state().items()}
@@ -36,8 +42,7 @@ def test_restore_during_settling_is_bitwise_identical():
     assert finish(second) == reference
 
 
-def test_restore_after_gate_removal_is_bitwise_identical():
-    reference = finish(Solver(CONFIG))
+def test_restore_after_gate_removal_is_bitwise_identical(reference):
     first = Solver(CONFIG)
     first.settle()
     first.remove_gate()
