@@ -28,13 +28,13 @@ of two threads' time per step at 100 x 10 (1,000 particles), 0.74-1.06 at 150 x 
 
 KERNEL_CACHE_BYTES = 2**30
 """Most disk space Taichi's offline cache of compiled kernels may take before it
-deletes the least recently used quarter, bytes (Taichi's own default is 100 MiB; the
-environment variable ``TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES`` overrides this). Every
-particle count, precision, preset and thread count compiles a kernel set of its own,
-about 40 MB in all for one configuration; past the cap, every process that ends
-deletes a quarter of the cache, and the next run of an evicted configuration compiles
-it again (3-4 s for the tests' 40 x 4 run, against 3 s for the whole run from the
-cache). The test suite's kernels take about 1 GB."""
+deletes its least recently used quarter, bytes (Taichi's own default: 100 MiB; the
+environment variable ``TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES`` overrides this; Taichi
+takes at most 2**31 - 1). Every particle count, precision, preset and thread count
+compiles kernels of its own: the test suite's came to 150 MB (3,221 files) from an
+empty cache. Past the cap, every Taichi process that ends deletes a quarter of the
+cache, and the next run of an evicted configuration compiles again (the tests' 40 x 4
+run: 6.8 s instead of 3.2 s)."""
 
 
 def cores() -> int:

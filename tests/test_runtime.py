@@ -150,3 +150,20 @@ def test_a_cuda_start_asks_taichi_for_a_pool_sized_for_the_run(monkeypatch):
     runtime.reset()
     assert asked[0]["device_memory_GB"] == runtime.device_memory_gb(10**6)
     assert asked[0]["arch"] == runtime.ti.cuda
+
+
+def test_the_kernel_cache_holds_the_test_suites_kernels_unless_told_otherwise(monkeypatch):
+    # Taichi's default cap (100 MiB) held less than the suite's 150 MB of kernels, and
+    # past it every process that ended deleted a quarter of the cache
+    import taichi as ti
+
+    monkeypatch.delenv("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES", raising=False)
+    runtime.reset()
+    runtime.init(RuntimeConfig(threads=1))
+    cap = ti.lang.impl.current_cfg().offline_cache_max_size_of_files
+    assert cap == runtime.KERNEL_CACHE_BYTES >= 2 * 150e6
+    monkeypatch.setenv("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES", str(2**28))
+    runtime.reset()
+    runtime.init(RuntimeConfig(threads=1))
+    assert ti.lang.impl.current_cfg().offline_cache_max_size_of_files == 2**28
+    runtime.reset()
