@@ -152,7 +152,7 @@ class FluidParticles:
         the first sort (:meth:`to_numpy` reads back in initial order at any time)."""
         for layout, packed in self._packings(tuple(arrays)):
             for name, (_, first, shape) in layout.items():
-                width = int(np.prod(shape, dtype=int))
+                width = _columns(shape)
                 packed[:, first : first + width] = np.reshape(arrays[name], (self.n, width))
             self._copy_in(tuple(layout.values()), packed)
 
@@ -166,8 +166,7 @@ class FluidParticles:
         for layout, packed in self._packings(names):
             self._copy_out(tuple(layout.values()), by_id, packed)
             for name, (_, first, shape) in layout.items():
-                width = int(np.prod(shape, dtype=int))
-                out[name] = packed[:, first : first + width].reshape((self.n, *shape))
+                out[name] = packed[:, first : first + _columns(shape)].reshape((self.n, *shape))
         return out
 
     def _packings(self, names: tuple[str, ...]) -> list[tuple[dict, np.ndarray]]:
@@ -184,7 +183,7 @@ class FluidParticles:
             layout, first = {}, 0
             for name, (field, shape) in fields.items():
                 layout[name] = (field, first, shape)
-                first += int(np.prod(shape, dtype=int))
+                first += _columns(shape)
             packings.append((layout, np.empty((self.n, first), _NUMPY_TYPES[dtype])))
         return packings
 
@@ -229,6 +228,11 @@ def _element_shape(field) -> tuple[int, ...]:
     if not hasattr(field, "ndim"):
         return ()
     return (field.n,) if field.ndim == 1 else (field.n, field.m)
+
+
+def _columns(shape: tuple[int, ...]) -> int:
+    """Columns one element of ``shape`` takes when packed (1 for a scalar)."""
+    return int(np.prod(shape, dtype=int))
 
 
 _NUMPY_TYPES = {ti.f32: np.float32, ti.f64: np.float64, ti.i32: np.int32}
