@@ -256,8 +256,11 @@ class Solver:
                     h_i, self.fluid.smoothing_length[j]
                 )
                 r = r_ij.norm()
-                if not r * inv_h < 2.0:  # outside the support (or not finite)
-                    continue
+                # every listed pair is computed, and one beyond the support (w = f = 0) or
+                # not finite is left out by a select, not a branch: a third of the listed
+                # pairs lie beyond, and once the flow has stirred the lattice a branch on it
+                # is mispredicted (docs/performance.md, version 0.8.0)
+                inside = r * inv_h < 2.0
                 w, f = wendland_c2_pair(r, inv_h)
                 v_ij = v_i - self.fluid.velocity[j]
                 pressure_term = self.terms.pressure_form.pair(
@@ -275,15 +278,19 @@ class Solver:
                 )
                 term += viscous_term
                 if ti.static(self.budget):
-                    viscous_acc -= (self.fluid.budget_mass[j] * viscous_term * f) * r_ij
+                    viscous_acc -= ti.select(
+                        inside, (self.fluid.budget_mass[j] * viscous_term * f) * r_ij, 0.0
+                    )
                 if ti.static(self.terms.tensile.active):
                     tensile_j = self.fluid.tensile_stress[j]
                     if tensile_i + tensile_j > 0.0:
                         tensile_term = self.terms.tensile.pair(tensile_i, tensile_j, w, inv_h)
                         term += tensile_term
                         if ti.static(self.budget):
-                            tensile_acc -= (self.fluid.budget_mass[j] * tensile_term * f) * r_ij
-                acc -= (self.fluid.mass[j] * term * f) * r_ij
+                            tensile_acc -= ti.select(
+                                inside, (self.fluid.budget_mass[j] * tensile_term * f) * r_ij, 0.0
+                            )
+                acc -= ti.select(inside, (self.fluid.mass[j] * term * f) * r_ij, 0.0)
             fluid_acc = acc
             if self._near_walls[i]:
                 radius = self.neighbourhood.support_radius()
@@ -322,33 +329,44 @@ class Solver:
                 r_ij = x_i - self.fluid.position[j]
                 h_ij = self.terms.pair_smoothing_length.of(h_i, self.fluid.smoothing_length[j])
                 r = r_ij.norm()
-                if not r < 2.0 * h_ij:  # outside the support (or not finite)
-                    continue
+                inside = r < 2.0 * h_ij  # a select, not a branch, as in the force pass
                 w, f = wendland_c2_pair(r, 1.0 / h_ij)
                 grad_w = f * r_ij
                 v_j = self.fluid.velocity[j]
-                rate += density_rate(self.fluid.mass[j], v_i - v_j, grad_w)
+                rate += ti.select(inside, density_rate(self.fluid.mass[j], v_i - v_j, grad_w), 0.0)
                 if ti.static(self.terms.shifting.active):
-                    grad_c += self.fluid.mass[j] / self.fluid.density[j] * grad_w
-                if ti.static(self.terms.shifting.corrects_velocity):
-                    grad_v += velocity_gradient_pair(
-                        self.fluid.mass[j] / self.fluid.density[j], v_i, v_j, grad_w
+                    grad_c += ti.select(
+                        inside, self.fluid.mass[j] / self.fluid.density[j] * grad_w, 0.0
                     )
-                xsph += xsph_correction(
-                    self.fluid.mass[j], rho_i, self.fluid.density[j], v_i, v_j, w
+                if ti.static(self.terms.shifting.corrects_velocity):
+                    grad_v += ti.select(
+                        inside,
+                        velocity_gradient_pair(
+                            self.fluid.mass[j] / self.fluid.density[j], v_i, v_j, grad_w
+                        ),
+                        0.0,
+                    )
+                xsph += ti.select(
+                    inside,
+                    xsph_correction(self.fluid.mass[j], rho_i, self.fluid.density[j], v_i, v_j, w),
+                    0.0,
                 )
                 if ti.static(self.terms.density_diffusion.active):  # noqa: SIM102 (compile-time)
                     if self.fluid.phase[j] == phase_i:
-                        diffusion_ij = self.terms.density_diffusion.pair(
-                            h_ij,
-                            c0_i,
-                            rho_i,
-                            rest_i,
-                            p_i,
-                            self.fluid.density[j],
-                            r_ij.y,
-                            self.fluid.mass[j] / self.fluid.density[j],
-                            f,
+                        diffusion_ij = ti.select(
+                            inside,
+                            self.terms.density_diffusion.pair(
+                                h_ij,
+                                c0_i,
+                                rho_i,
+                                rest_i,
+                                p_i,
+                                self.fluid.density[j],
+                                r_ij.y,
+                                self.fluid.mass[j] / self.fluid.density[j],
+                                f,
+                            ),
+                            0.0,
                         )
                         rate += diffusion_ij
                         if ti.static(self.budget):
