@@ -171,7 +171,7 @@ def test_the_kernel_cache_holds_the_test_suites_kernels_unless_told_otherwise(mo
 
 def test_remembered_source_excerpts_leave_taichis_error_messages_as_they_were():
     # runtime.init lets Taichi format each kernel line's source excerpt once per
-    # process (a quarter of a solver's start-up); a translation error must read the
+    # process (a fifth of a solver's start-up); a translation error must read the
     # same as with Taichi's own formatting, the first time and when remembered.
     import taichi as ti
     from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
