@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import dataclasses
 import io
@@ -10,6 +11,7 @@ import os
 import taichi as ti
 from taichi.lang.ast import ast_transformer_utils
 
+from . import kernel_cache
 from .config import RuntimeConfig
 from .errors import ArchUnavailable
 
@@ -17,6 +19,8 @@ _ARCHES = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
 _active: RuntimeConfig | None = None
 _active_pool_gb = 0.0
 """The CUDA memory pool of the running Taichi, GB (0 elsewhere)."""
+_cache_folder = None
+"""The running Taichi's kernel cache folder (:func:`kernel_cache.cache_folder`)."""
 
 PARTICLES_PER_THREAD = 2000
 """Fluid particles per CPU thread when a run asks for none (``RuntimeConfig.threads``
@@ -180,8 +184,14 @@ def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
         options["cpu_max_num_threads"] = runtime.threads
     if pool:
         options["device_memory_GB"] = pool
+    folder = kernel_cache.cache_folder(options)
     if _active is not None:
+        _release_stale_cache_lock()
         ti.reset()
+    # Taichi reads the cache's index as it starts and writes it as it stops (the end of
+    # the process included): a lock left by a killed process must be gone by then
+    kernel_cache.release_stale_lock(folder)
+    _watch_cache_lock(folder)
     remember_source_excerpts()
     quiet = (
         contextlib.nullcontext() if _banner_asked() else contextlib.redirect_stdout(io.StringIO())
@@ -194,11 +204,26 @@ def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     _active, _active_pool_gb = runtime, pool
 
 
+def _watch_cache_lock(folder) -> None:
+    """Release a stale lock in ``folder`` before Taichi stops, at the end of the process
+    too (an exit handler, registered once, that runs before Taichi's own shut-down)."""
+    global _cache_folder
+    if _cache_folder is None:
+        atexit.register(_release_stale_cache_lock)
+    _cache_folder = folder
+
+
+def _release_stale_cache_lock() -> None:
+    if _cache_folder is not None:
+        kernel_cache.release_stale_lock(_cache_folder)
+
+
 def reset() -> None:
     """Stop the Taichi runtime, freeing every field (Taichi frees a field only so); the
     next :func:`init` starts it afresh, its kernels from the offline cache."""
     global _active, _active_pool_gb
     if _active is not None:
+        _release_stale_cache_lock()
         ti.reset()
         _active, _active_pool_gb = None, 0.0
 

@@ -7,6 +7,7 @@ import io
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -135,6 +136,19 @@ def execute_point(
         return _run_worker(run_id, request, Path(folder) / f"{run_id}.nc", launcher, False)
 
 
+TAICHI_LOG_RECORD = re.compile(r"^\[[TDIWEC] \d\d/\d\d/\d\d \d\d:\d\d:\d\d\.\d+ \d+\] ")
+"""The start of a line of Taichi's own log (``[W 12/22/26 03:47:28.145 22901] ...``)."""
+
+
+def failure_reason(stderr: str) -> str:
+    """The line of a failed worker's standard error that says why: its last line that
+    is not one of Taichi's log records (which Taichi may print after the error, as its
+    runtime stops), else its last line, else "no output"."""
+    lines = stderr.strip().splitlines()
+    reasons = [line for line in lines if not TAICHI_LOG_RECORD.match(line)]
+    return (reasons or lines or ["no output"])[-1]
+
+
 def _run_worker(
     run_id: str, request: str, out: Path, launcher: Launcher, keep_file: bool
 ) -> RunOutcome:
@@ -152,7 +166,7 @@ def _run_worker(
         out.unlink(missing_ok=True)
         if launcher.stopping:
             return RunOutcome(run_id, INTERRUPTED, 0.0, math.nan, b"")
-        error = (stderr.strip().splitlines() or ["no output"])[-1]
+        error = failure_reason(stderr)
         how = (
             f"killed by signal {-child.returncode}"
             if child.returncode < 0

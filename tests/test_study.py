@@ -30,6 +30,7 @@ from taichi_sph.study import (
     study_files,
 )
 from taichi_sph.study_file import tomllib
+from taichi_sph.study_runner import failure_reason
 
 from .helpers import TINY_STUDY, assert_same_run
 
@@ -269,6 +270,24 @@ def test_a_crashing_worker_is_recorded_and_the_study_goes_on(tmp_path):
     assert status["cpu"] == "completed"
     assert status["cuda"].startswith("failed: worker exit code 1")
     assert "not available" in status["cuda"]
+
+
+def test_a_failed_runs_reason_is_its_error_not_taichis_log_after_it():
+    # Taichi may log as its runtime stops, after the error (a lock of its kernel cache
+    # that it could not take, say): the reason recorded is the error's line.
+    error = "taichi_sph.errors.ArchUnavailable: arch 'cuda' is not available on this machine"
+    stderr = "\n".join(
+        [
+            "Traceback (most recent call last):",
+            error,
+            "[W 12/22/26 03:47:28.145 22901] [offline_cache.h:run@187] Lock ... failed.",
+        ]
+    )
+    assert failure_reason(stderr) == error
+    assert failure_reason("[E 12/22/26 03:47:28.145 22901] only Taichi") == (
+        "[E 12/22/26 03:47:28.145 22901] only Taichi"
+    )
+    assert failure_reason("  \n") == "no output"
 
 
 def test_sigterm_stops_the_study_and_a_rerun_continues_bit_for_bit(tmp_path, capsys):
