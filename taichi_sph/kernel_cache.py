@@ -9,9 +9,9 @@ the project's VM on 2026-12-22) leaves the file behind, and Taichi never removes
 from then on every process tries for 0.25 s, prints two warnings ("Lock ... failed"),
 and neither reads nor writes the cache, so every kernel is compiled again at every
 start (a 40 x 4 improved-preset solver built and stepped once: 8.2-9.8 s instead of
-2.7-3.9 s) until someone runs ``ti cache clean``, which deletes the whole cache. :func:`release_stale_lock` removes such a file
-instead; :func:`taichi_sph.runtime.init` calls it before Taichi starts and before it
-stops.
+2.7-3.9 s) until someone runs ``ti cache clean``, which deletes the whole cache.
+:func:`release_stale_lock` removes such a file instead;
+:func:`taichi_sph.runtime.init` calls it before Taichi starts and before it stops.
 """
 
 from __future__ import annotations
