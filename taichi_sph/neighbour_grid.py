@@ -44,6 +44,21 @@ cores the force pass's 90th-percentile time fell from 3.4-4.8 ms to 2.6-3.1 ms,
 its median from 2.55 to 2.5 ms)."""
 
 
+PAIR_LANES = 8
+"""Neighbours taken at a time by a pair loop on the CPU (:func:`pair_lanes`): the
+lanes of one 8-wide vector of f32. A loop over a whole list is compiled 16 pairs at a
+time with its last ``count mod 16`` pairs in scalar code, about five times as costly
+a pair (docs/performance.md, version 0.8.2); a loop over blocks of 8 listed slots,
+the slots past ``count`` masked, with one accumulator per lane summed after the list,
+is compiled with no scalar tail."""
+
+
+def pair_lanes() -> int:
+    """:data:`PAIR_LANES` on the CPU, 1 on a GPU (where a thread works alone through its
+    list, and masked slots would be wasted); read as a kernel compiles."""
+    return PAIR_LANES if on_cpu() else 1
+
+
 ROWS_PER_SUPPORT = 1
 COLUMNS_PER_SUPPORT = 2
 """Neighbour cells are as tall as the support ``2 h0`` and half as wide (measured
@@ -280,10 +295,14 @@ class NeighbourList:
     def __init__(self, n: int, capacity: int, layout: str = "rows") -> None:
         self.n, self.capacity = n, capacity
         order = {"rows": "ij", "columns": "ji"}[layout]
-        self.neighbours = ti.field(ti.i32, (max(n, 1), capacity + 1), order=order)
-        """Row ``i``: particle ``i``'s list, then one spare column where the build of a
-        full list writes the candidates after it. In memory (``layout``, the same
-        lists): row by row (``"rows"``), or column by column (``"columns"``)."""
+        width = -(-(capacity + 1) // PAIR_LANES) * PAIR_LANES
+        self.neighbours = ti.field(ti.i32, (max(n, 1), width), order=order)
+        """Row ``i``: particle ``i``'s list, then at least one spare column where the
+        build of a full list writes the candidates after it, as many as make the row a
+        whole number of :data:`PAIR_LANES` blocks (a pair loop reads the slots past
+        the list's end, and masks them). Every slot holds a particle index. In memory
+        (``layout``, the same lists): row by row (``"rows"``), or column by column
+        (``"columns"``)."""
         self.count = ti.field(ti.i32, max(n, 1))
         self.position = ti.Vector.field(2, float, max(n, 1))
         """Positions at the last build, m."""

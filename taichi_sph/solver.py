@@ -27,7 +27,7 @@ from .config import SimulationConfig
 from .continuity import density_rate
 from .health import HEALTH_CHECK_INTERVAL, HealthMonitor, SimulationError
 from .initial_conditions import InitialState, build_initial_state
-from .neighbour_grid import PAIR_LOOP_BLOCK, FluidNeighbourhood, GridGeometry
+from .neighbour_grid import PAIR_LOOP_BLOCK, FluidNeighbourhood, GridGeometry, pair_lanes
 from .parameters import derive
 from .particle_motion import velocity_gradient_pair, xsph_correction
 from .particles import FluidParticles
@@ -61,7 +61,7 @@ class Solver:
         """Keep the force terms' accelerations apart for the energy budget."""
         self.parameters = parameters = derive(config)
         self.state = state if state is not None else build_initial_state(config, parameters)
-        real = runtime.real_type(config.runtime.precision)
+        self.real = real = runtime.real_type(config.runtime.precision)
         self.tank_walls = walls = self.state.tank_walls
         self.terms = build_scheme(config.scheme, parameters, config.case.gravity)
         self.fluid = FluidParticles(len(self.state.position), real)
@@ -314,63 +314,66 @@ class Solver:
         for i in range(self.n_fluid * live):
             x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
             h_i = self.fluid.smoothing_length[i]
-            rate = 0.0
-            diffusion = 0.0
-            xsph = ti.Vector([0.0, 0.0])
-            grad_c = ti.Vector([0.0, 0.0])
             grad_v = ti.Matrix([[0.0, 0.0], [0.0, 0.0]])
             phase_i, rest_i = self.fluid.phase[i], self.fluid.rest_density[i]
             c0_i = self.terms.eos.reference_sound_speed(rest_i)
             p_i = 0.0
             if ti.static(self.terms.density_diffusion.active):
                 p_i = self.terms.eos.pressure(rho_i, rest_i)
-            for k in range(self.neighbourhood.lists.count[i]):
-                j = self.neighbourhood.lists.neighbours[i, k]
-                r_ij = x_i - self.fluid.position[j]
-                h_ij = self.terms.pair_smoothing_length.of(h_i, self.fluid.smoothing_length[j])
-                r = r_ij.norm()
-                inside = r < 2.0 * h_ij  # a select, not a branch, as in the force pass
-                w, f = wendland_c2_pair(r, 1.0 / h_ij)
-                grad_w = f * r_ij
-                v_j = self.fluid.velocity[j]
-                rate += ti.select(inside, density_rate(self.fluid.mass[j], v_i - v_j, grad_w), 0.0)
-                if ti.static(self.terms.shifting.active):
-                    grad_c += ti.select(
-                        inside, self.fluid.mass[j] / self.fluid.density[j] * grad_w, 0.0
+            # the list in blocks of `lanes` slots, those past its end masked, each sum kept
+            # per lane and added up after the list: compiled with no scalar tail
+            # (neighbour_grid.PAIR_LANES)
+            lanes = ti.static(pair_lanes())
+            count = self.neighbourhood.lists.count[i]
+            rate_lanes = ti.Vector.zero(self.real, lanes)
+            diffusion_lanes = ti.Vector.zero(self.real, lanes)
+            grad_c_x, grad_c_y = ti.Vector.zero(self.real, lanes), ti.Vector.zero(self.real, lanes)
+            xsph_x, xsph_y = ti.Vector.zero(self.real, lanes), ti.Vector.zero(self.real, lanes)
+            for block in range((count + lanes - 1) // lanes):
+                for lane in range(lanes):
+                    k = block * lanes + lane
+                    j = self.neighbourhood.lists.neighbours[i, k]
+                    r_ij = x_i - self.fluid.position[j]
+                    h_ij = self.terms.pair_smoothing_length.of(h_i, self.fluid.smoothing_length[j])
+                    r = r_ij.norm()
+                    # a select, not a branch, as in the force pass
+                    inside = (r < 2.0 * h_ij) & (k < count)
+                    w, f = wendland_c2_pair(r, 1.0 / h_ij)
+                    grad_w = f * r_ij
+                    v_j = self.fluid.velocity[j]
+                    mass_j, rho_j = self.fluid.mass[j], self.fluid.density[j]
+                    rate_lanes[lane] += ti.select(
+                        inside, density_rate(mass_j, v_i - v_j, grad_w), 0.0
                     )
-                if ti.static(self.terms.shifting.corrects_velocity):
-                    grad_v += ti.select(
-                        inside,
-                        velocity_gradient_pair(
-                            self.fluid.mass[j] / self.fluid.density[j], v_i, v_j, grad_w
-                        ),
-                        0.0,
+                    if ti.static(self.terms.shifting.active):
+                        grad_c = ti.select(inside, mass_j / rho_j * grad_w, 0.0)
+                        grad_c_x[lane] += grad_c.x
+                        grad_c_y[lane] += grad_c.y
+                    if ti.static(self.terms.shifting.corrects_velocity):
+                        grad_v += ti.select(
+                            inside, velocity_gradient_pair(mass_j / rho_j, v_i, v_j, grad_w), 0.0
+                        )
+                    xsph = ti.select(
+                        inside, xsph_correction(mass_j, rho_i, rho_j, v_i, v_j, w), 0.0
                     )
-                xsph += ti.select(
-                    inside,
-                    xsph_correction(self.fluid.mass[j], rho_i, self.fluid.density[j], v_i, v_j, w),
-                    0.0,
-                )
-                if ti.static(self.terms.density_diffusion.active):  # noqa: SIM102 (compile-time)
-                    if self.fluid.phase[j] == phase_i:
+                    xsph_x[lane] += xsph.x
+                    xsph_y[lane] += xsph.y
+                    if ti.static(self.terms.density_diffusion.active):
+                        # same-phase pairs only, by a select too (a branch would be a
+                        # masked store in the lanes)
                         diffusion_ij = ti.select(
-                            inside,
+                            inside & (self.fluid.phase[j] == phase_i),
                             self.terms.density_diffusion.pair(
-                                h_ij,
-                                c0_i,
-                                rho_i,
-                                rest_i,
-                                p_i,
-                                self.fluid.density[j],
-                                r_ij.y,
-                                self.fluid.mass[j] / self.fluid.density[j],
-                                f,
+                                h_ij, c0_i, rho_i, rest_i, p_i, rho_j, r_ij.y, mass_j / rho_j, f
                             ),
                             0.0,
                         )
-                        rate += diffusion_ij
-                        if ti.static(self.budget):
-                            diffusion += diffusion_ij
+                        rate_lanes[lane] += diffusion_ij
+                        diffusion_lanes[lane] += diffusion_ij
+            rate = rate_lanes.sum()
+            diffusion = diffusion_lanes.sum()
+            grad_c = ti.Vector([grad_c_x.sum(), grad_c_y.sum()])
+            xsph = ti.Vector([xsph_x.sum(), xsph_y.sum()])
             if ti.static(len(self._continuity_walls) > 0):  # noqa: SIM102 (compile-time)
                 if self._near_walls[i]:
                     radius = self.neighbourhood.support_radius()
