@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 LOCK_NAME = "ticache.lock"
@@ -65,7 +65,10 @@ def _guarded(folder: Path) -> Iterator[None]:
 
 
 def release_stale_lock(
-    folder: Path, stale_after: float = STALE_LOCK_SECONDS, clock=time.time, sleep=time.sleep
+    folder: Path,
+    stale_after: float = STALE_LOCK_SECONDS,
+    clock: Callable[[], float] = time.time,
+    sleep: Callable[[float], None] = time.sleep,
 ) -> bool:
     """Remove Taichi's cache lock in ``folder`` once it is stale: ``stale_after`` seconds
     old, or watched unchanged that long (a clock that disagrees with the file system's).

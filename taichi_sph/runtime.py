@@ -7,6 +7,7 @@ import contextlib
 import dataclasses
 import io
 import os
+from pathlib import Path
 
 import taichi as ti
 from taichi.lang.ast import ast_transformer_utils
@@ -19,7 +20,7 @@ _ARCHES = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
 _active: RuntimeConfig | None = None
 _active_pool_gb = 0.0
 """The CUDA memory pool of the running Taichi, GB (0 elsewhere)."""
-_cache_folder = None
+_cache_folder: Path | None = None
 """The running Taichi's kernel cache folder (:func:`kernel_cache.cache_folder`)."""
 
 PARTICLES_PER_THREAD = 2000
@@ -204,7 +205,7 @@ def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     _active, _active_pool_gb = runtime, pool
 
 
-def _watch_cache_lock(folder) -> None:
+def _watch_cache_lock(folder: Path) -> None:
     """Release a stale lock in ``folder`` before Taichi stops, at the end of the process
     too (an exit handler, registered once, that runs before Taichi's own shut-down)."""
     global _cache_folder

@@ -346,18 +346,18 @@ class Solver:
                         inside, density_rate(mass_j, v_i - v_j, grad_w), 0.0
                     )
                     if ti.static(self.terms.shifting.active):
-                        grad_c = ti.select(inside, mass_j / rho_j * grad_w, 0.0)
-                        grad_c_x[lane] += grad_c.x
-                        grad_c_y[lane] += grad_c.y
+                        grad_c_ij = ti.select(inside, mass_j / rho_j * grad_w, 0.0)
+                        grad_c_x[lane] += grad_c_ij.x
+                        grad_c_y[lane] += grad_c_ij.y
                     if ti.static(self.terms.shifting.corrects_velocity):
                         grad_v += ti.select(
                             inside, velocity_gradient_pair(mass_j / rho_j, v_i, v_j, grad_w), 0.0
                         )
-                    xsph = ti.select(
+                    xsph_ij = ti.select(
                         inside, xsph_correction(mass_j, rho_i, rho_j, v_i, v_j, w), 0.0
                     )
-                    xsph_x[lane] += xsph.x
-                    xsph_y[lane] += xsph.y
+                    xsph_x[lane] += xsph_ij.x
+                    xsph_y[lane] += xsph_ij.y
                     if ti.static(self.terms.density_diffusion.active):
                         # same-phase pairs only, by a select too (a branch would be a
                         # masked store in the lanes)
