@@ -369,7 +369,8 @@ class Solver:
                             0.0,
                         )
                         rate_lanes[lane] += diffusion_ij
-                        diffusion_lanes[lane] += diffusion_ij
+                        if ti.static(self.budget):
+                            diffusion_lanes[lane] += diffusion_ij
             rate = rate_lanes.sum()
             diffusion = diffusion_lanes.sum()
             grad_c = ti.Vector([grad_c_x.sum(), grad_c_y.sum()])
