@@ -7,7 +7,8 @@ tree, alternated, with nothing else running:
 
 The s = 0.91 lock exchange after gate removal and ``--warmup`` steps (the state is
 computed once and kept in ``--state-dir``, so every tree and every scheme override times
-the same particles and lists), one thread, energy budget off. Each of ``--rounds``
+the same particles and lists), one thread, energy budget off unless
+``--energy-budget on``. Each of ``--rounds``
 rounds times ``--calls`` calls of each pass; printed: the minimum over the rounds of
 each round's fastest call, and the median of those fastest calls, ms.
 """
@@ -48,6 +49,9 @@ def main() -> None:
         metavar="FIELD=VALUE",
         help="a scheme field for the timed solver (the state is the preset's own)",
     )
+    parser.add_argument(
+        "--energy-budget", choices=("on", "off"), default="off", help="(default off)"
+    )
     args = parser.parse_args()
     overrides = {k: ast.literal_eval(v) for k, v in (item.split("=", 1) for item in args.set)}
 
@@ -56,7 +60,7 @@ def main() -> None:
             case=CaseConfig(nx=args.nx, density_light=910.0, density_heavy=1000.0),
             scheme=scheme_preset(args.scheme, settle_steps=0, **fields),
             runtime=RuntimeConfig(arch="cpu", threads=1),
-            output=dataclasses.replace(OutputConfig(), energy_budget=False),
+            output=dataclasses.replace(OutputConfig(), energy_budget=args.energy_budget == "on"),
         )
         made = Solver(config)
         made.remove_gate()
@@ -89,6 +93,7 @@ def main() -> None:
             fastest[name].append(min(calls))
     print(
         f"taichi-sph {taichi_sph.__version__} {args.nx} x {args.nx // 10} {args.scheme}",
+        f"budget {args.energy_budget}",
         " ".join(args.set),
         " ".join(
             f"{name} {1e3 * min(v):.3f} ({1e3 * statistics.median(v):.3f}) ms"
