@@ -27,7 +27,7 @@ import multiprocessing
 import resource
 import statistics
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from .config import RuntimeConfig
@@ -78,6 +78,9 @@ class BenchResult:
     """CPU threads the run's loops used (0 on a GPU)."""
     neighbour_layout: str = "rows"
     """How the neighbour lists lie in memory (``runtime.neighbour_layout``)."""
+    energy_budget: bool = True
+    """Whether the solver booked the energy budget (``output.energy_budget``, a user's
+    run's default; it costs about a sixth of a step)."""
     repeats: list[float] = field(default_factory=list)
     """Particle-steps per second of every timed window, in order."""
     cpu_seconds: list[float] = field(default_factory=list)
@@ -129,17 +132,19 @@ def _measure(
     repeats: int,
     window: float,
     runtime_config: RuntimeConfig,
+    energy_budget: bool,
 ) -> BenchResult:
     import taichi as ti
 
     from . import runtime
-    from .config import CaseConfig, SimulationConfig, scheme_preset
+    from .config import CaseConfig, OutputConfig, SimulationConfig, scheme_preset
     from .solver import Solver
 
     config = SimulationConfig(
         case=CaseConfig(nx=nx, density_light=910.0, density_heavy=1000.0),
         scheme=scheme_preset(scheme, settle_steps=0),
         runtime=runtime_config,
+        output=replace(OutputConfig(), energy_budget=energy_budget),
     )
 
     def build_and_step() -> tuple[Solver, float]:
@@ -210,6 +215,7 @@ def _measure(
         precision=runtime_config.precision,
         threads=solver_threads,
         neighbour_layout=runtime.neighbour_layout(runtime_config),
+        energy_budget=solver.budget,
         repeats=rates,
         cpu_seconds=[cpu for *_, cpu, _ in windows],
         steal_shares=[steal for *_, steal in windows],
@@ -252,13 +258,23 @@ def measure(
     repeats: int = DEFAULT_REPEATS,
     window: float = DEFAULT_WINDOW_SECONDS,
     runtime_config: RuntimeConfig | None = None,
+    energy_budget: bool = True,
 ) -> BenchResult:
     """Benchmark one size and preset in a fresh spawned process: ``repeats`` windows of
     ``steps`` steps each (default: about ``window`` seconds each), on ``runtime_config``
-    (default: the CPU, f32, threads by size)."""
+    (default: the CPU, f32, threads by size), booking the energy budget or not."""
     context = multiprocessing.get_context("spawn")
     with context.Pool(1) as pool:
-        arguments = (nx, scheme, steps, warmup, repeats, window, runtime_config or RuntimeConfig())
+        arguments = (
+            nx,
+            scheme,
+            steps,
+            warmup,
+            repeats,
+            window,
+            runtime_config or RuntimeConfig(),
+            energy_budget,
+        )
         return pool.apply(_measure, arguments)
 
 
@@ -267,7 +283,8 @@ HEADER = (
     f"{'Mparticle-steps/s (min-max)':>28} {'spread':>6} {'cpu+-':>6} {'busy':>4} "
     f"{'s/step':>8} {'wall s/sim s':>12} "
     f"{'x paper':>8} "
-    f"{'compile s':>10} {'peak MB':>8} {'arch':>5} {'prec':>4} {'thr':>3} {'lists':>7}"
+    f"{'compile s':>10} {'peak MB':>8} {'arch':>5} {'prec':>4} {'thr':>3} {'lists':>7} "
+    f"{'budget':>6}"
 )
 
 
@@ -276,7 +293,8 @@ def _percent(share: float | None, prefix: str = "") -> str:
 
 
 def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
-    """One table line; with ``reference``, the ratio of the medians to it."""
+    """One table line; with ``reference``, the ratio of the medians to it (and the
+    reference's energy budget where it was booked otherwise)."""
     rates = (
         f"{r.particle_steps_per_second / 1e6:.3f} "
         f"({r.particle_steps_per_second_min / 1e6:.2f}-{r.particle_steps_per_second_max / 1e6:.2f})"
@@ -289,12 +307,18 @@ def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
         f"{r.wall_seconds_per_simulated_second:>12.1f} "
         f"{r.speedup_vs_paper:>8.1f} {r.compile_seconds_warm:>10.1f} "
         f"{r.peak_memory_bytes / 2**20:>8.0f} {r.arch:>5} {r.precision:>4} {r.threads:>3} "
-        f"{r.neighbour_layout:>7}"
+        f"{r.neighbour_layout:>7} {_on_off(r.energy_budget):>6}"
     )
     if reference is not None:
         ratio = r.particle_steps_per_second / reference.particle_steps_per_second
         line += f"   x{ratio:.2f} vs reference"
+        if reference.energy_budget != r.energy_budget:
+            line += f" (budget {_on_off(reference.energy_budget)})"
     return line
+
+
+def _on_off(flag: bool) -> str:
+    return "on" if flag else "off"
 
 
 def write_json(results: list[BenchResult], path: str | Path) -> None:
@@ -304,7 +328,8 @@ def write_json(results: list[BenchResult], path: str | Path) -> None:
 
 def read_json(path: str | Path) -> list[BenchResult]:
     """Results written by :func:`write_json`, or by versions before 0.4.0 (one window,
-    the paper's scheme)."""
+    the paper's scheme); a result without ``energy_budget`` (before 0.8.3) reads as
+    booked, the default since 0.5.0 (earlier versions had no budget)."""
     rows = []
     for row in json.loads(Path(path).read_text())["results"]:
         rate = row["particle_steps_per_second"]

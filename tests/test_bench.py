@@ -30,6 +30,7 @@ KEYS = {
     "precision",
     "threads",
     "neighbour_layout",
+    "energy_budget",
     "repeats",
     "cpu_seconds",
     "steal_shares",
@@ -47,6 +48,7 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
         assert set(row) == KEYS
         assert row["nx"] == 40 and row["steps"] == 3 and row["threads"] == 1
         assert row["neighbour_layout"] == "rows"  # auto, on the CPU
+        assert row["energy_budget"] is True  # a run's default, read back from the solver
         assert row["particles"] > row["fluid_particles"] == 40 * 4
         assert len(row["repeats"]) == 3
         assert row["particle_steps_per_second_min"] <= row["particle_steps_per_second"]
@@ -68,10 +70,15 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
         walls = [row["particles"] * 3 / rate for rate in row["repeats"]]
         busy = 100 * statistics.median(c / (w * 1) for c, w in zip(cpu, walls, strict=True))
         assert line.split()[8:10] == [f"+-{cpu_spread:.0f}%", f"{busy:.0f}%"]
-    plot = tmp_path / "scaling.png"
+        assert line.split()[-1] == "on"
+    # without the budget, against the first call's results (which had it)
+    plot, second = tmp_path / "scaling.png", tmp_path / "second.json"
     again = ["--scheme", "paper", "--warmup", "0", "--compare", str(first), "--plot", str(plot)]
-    assert main([*tiny, *again]) == 0
-    assert "vs reference" in capsys.readouterr().out
+    assert main([*tiny, *again, "--energy-budget", "off", "--json", str(second)]) == 0
+    (line,) = [line for line in capsys.readouterr().out.splitlines() if "vs reference" in line]
+    assert line.endswith("vs reference (budget on)") and " off " in line
+    (row,) = json.loads(second.read_text())["results"]
+    assert row["energy_budget"] is False  # the solver's own flag: the option reached it
     assert plot.stat().st_size > 1000
 
 

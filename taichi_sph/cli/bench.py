@@ -54,6 +54,13 @@ def add_parser(commands) -> None:
         default=DEFAULT_WARMUP,
         help=f"untimed steps first (default {DEFAULT_WARMUP})",
     )
+    bench.add_argument(
+        "--energy-budget",
+        choices=("on", "off"),
+        default="on",
+        help="book the energy budget, as a run does by default (default on; it costs about "
+        "a sixth of a step)",
+    )
     add_runtime_options(bench)
     bench.add_argument("--json", type=Path, default=None, help="write the results as JSON")
     bench.add_argument(
@@ -100,6 +107,7 @@ def command(args: argparse.Namespace) -> int:
                 args.repeat,
                 args.seconds,
                 runtime_config,
+                energy_budget=args.energy_budget == "on",
             )
             results.append(result)
             print(format_row(result, reference.get((nx, scheme))), flush=True)
