@@ -42,9 +42,15 @@ DEFAULT_WARMUP = 50
 """Untimed steps: past the first Shepard step (step 40) and a neighbour-list rebuild,
 so that no kernel is compiled inside the timed steps."""
 DEFAULT_REPEATS = 5
-DEFAULT_WINDOW_SECONDS = 10.0
-"""Wall time of each timed window when ``steps`` is not given: the steps are sized
-from a short calibration after the warm-up."""
+DEFAULT_PARTICLE_STEPS = 50_000_000
+"""Particle-steps of each timed window unless the steps or a wall time are given: for
+one size and preset the same steps in every call and every version (1,765 steps at
+500 x 50, paper, about 10 s on the 2-core VM), so that calls time the same stretch of
+the flow and compare."""
+MAX_WINDOW_STEPS = 10_000
+"""At most this many steps per window from :data:`DEFAULT_PARTICLE_STEPS` (the small
+sizes, whose steps cost mostly the fixed cost: 100 x 10 would take 29,586)."""
+MIN_WINDOW_STEPS = 10
 DEFAULT_SCHEMES = ("paper", "improved")
 
 
@@ -78,6 +84,10 @@ class BenchResult:
     """CPU threads the run's loops used (0 on a GPU)."""
     neighbour_layout: str = "rows"
     """How the neighbour lists lie in memory (``runtime.neighbour_layout``)."""
+    window_sizing: str = "unrecorded"
+    """How the windows' steps were set: ``particle-steps`` (the default,
+    :func:`window_steps`), ``seconds`` (from a short timing), ``steps`` (given); not
+    recorded before 0.8.4."""
     energy_budget: bool = True
     """Whether the solver booked the energy budget (``output.energy_budget``, a user's
     run's default; it costs about a sixth of a step)."""
@@ -124,15 +134,22 @@ class BenchResult:
         ]
 
 
+def window_steps(particles: int, particle_steps: int) -> int:
+    """Steps of a window of about ``particle_steps`` particle-steps at ``particles``
+    particles (within :data:`MIN_WINDOW_STEPS` and :data:`MAX_WINDOW_STEPS`)."""
+    return min(MAX_WINDOW_STEPS, max(MIN_WINDOW_STEPS, math.ceil(particle_steps / particles)))
+
+
 def _measure(
     nx: int,
     scheme: str,
     steps: int | None,
     warmup: int,
     repeats: int,
-    window: float,
+    window: float | None,
     runtime_config: RuntimeConfig,
     energy_budget: bool,
+    particle_steps: int,
 ) -> BenchResult:
     import taichi as ti
 
@@ -176,9 +193,14 @@ def _measure(
     for _ in range(warmup):
         solver.step()
     warmed_up = solver.save_state()
-    if steps is None:
+    particles = solver.n_fluid + solver.n_boundary
+    if steps is not None:
+        sizing = "steps"
+    elif window is not None:
         probe, *_ = timed(20)
-        steps = max(10, math.ceil(window / (probe / 20)))
+        steps, sizing = max(MIN_WINDOW_STEPS, math.ceil(window / (probe / 20))), "seconds"
+    else:
+        steps, sizing = window_steps(particles, particle_steps), "particle-steps"
     sort, rebuilds = solver.neighbourhood.sort, []
 
     def counted_sort(then: object) -> None:
@@ -187,7 +209,6 @@ def _measure(
 
     solver.neighbourhood.sort = counted_sort
     windows = [timed(steps) for _ in range(repeats)]
-    particles = solver.n_fluid + solver.n_boundary
     rates = [particles * steps / elapsed for elapsed, *_ in windows]
     median = statistics.median(rates)
     elapsed = statistics.median(e for e, *_ in windows)
@@ -200,6 +221,7 @@ def _measure(
         particles=particles,
         fluid_particles=solver.n_fluid,
         steps=steps,
+        window_sizing=sizing,
         rebuilds=len(rebuilds) // repeats,
         particle_steps_per_second=median,
         particle_steps_per_second_min=min(rates),
@@ -256,13 +278,16 @@ def measure(
     steps: int | None = None,
     warmup: int = DEFAULT_WARMUP,
     repeats: int = DEFAULT_REPEATS,
-    window: float = DEFAULT_WINDOW_SECONDS,
+    window: float | None = None,
     runtime_config: RuntimeConfig | None = None,
     energy_budget: bool = True,
+    particle_steps: int = DEFAULT_PARTICLE_STEPS,
 ) -> BenchResult:
     """Benchmark one size and preset in a fresh spawned process: ``repeats`` windows of
-    ``steps`` steps each (default: about ``window`` seconds each), on ``runtime_config``
-    (default: the CPU, f32, threads by size), booking the energy budget or not."""
+    ``steps`` steps each; without ``steps``, of about ``window`` wall seconds each (sized
+    by a short timing) or, without either, of :func:`window_steps` for
+    ``particle_steps``. On ``runtime_config`` (default: the CPU, f32, threads by size),
+    booking the energy budget or not."""
     context = multiprocessing.get_context("spawn")
     with context.Pool(1) as pool:
         arguments = (
@@ -274,6 +299,7 @@ def measure(
             window,
             runtime_config or RuntimeConfig(),
             energy_budget,
+            particle_steps,
         )
         return pool.apply(_measure, arguments)
 
@@ -294,7 +320,7 @@ def _percent(share: float | None, prefix: str = "") -> str:
 
 def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
     """One table line; with ``reference``, the ratio of the medians to it (and the
-    reference's energy budget where it was booked otherwise)."""
+    reference's steps per window and energy budget where they differ)."""
     rates = (
         f"{r.particle_steps_per_second / 1e6:.3f} "
         f"({r.particle_steps_per_second_min / 1e6:.2f}-{r.particle_steps_per_second_max / 1e6:.2f})"
@@ -312,8 +338,13 @@ def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
     if reference is not None:
         ratio = r.particle_steps_per_second / reference.particle_steps_per_second
         line += f"   x{ratio:.2f} vs reference"
+        unlike = []
+        if reference.steps != r.steps:
+            unlike.append(f"{reference.steps} steps")
         if reference.energy_budget != r.energy_budget:
-            line += f" (budget {_on_off(reference.energy_budget)})"
+            unlike.append(f"budget {_on_off(reference.energy_budget)}")
+        if unlike:
+            line += f" ({', '.join(unlike)})"
     return line
 
 

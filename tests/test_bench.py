@@ -6,7 +6,7 @@ import statistics
 
 import pytest
 
-from taichi_sph.bench import cpu_ticks, read_json, steal_share
+from taichi_sph.bench import cpu_ticks, read_json, steal_share, window_steps
 from taichi_sph.cli import main
 
 KEYS = {
@@ -30,6 +30,7 @@ KEYS = {
     "precision",
     "threads",
     "neighbour_layout",
+    "window_sizing",
     "energy_budget",
     "repeats",
     "cpu_seconds",
@@ -38,15 +39,16 @@ KEYS = {
 
 
 def test_bench_tiny_json_and_compare(tmp_path, capsys):
-    tiny = ["bench", "--nx", "40", "--steps", "3", "--threads", "1", "--repeat", "3"]
+    tiny = ["bench", "--nx", "40", "--threads", "1", "--repeat", "3"]
     first = tmp_path / "first.json"
-    assert main([*tiny, "--warmup", "1", "--json", str(first)]) == 0
+    assert main([*tiny, "--steps", "3", "--warmup", "1", "--json", str(first)]) == 0
     rows = json.loads(first.read_text())["results"]
     printed = capsys.readouterr().out
     assert [row["scheme"] for row in rows] == ["paper", "improved"]
     for row in rows:
         assert set(row) == KEYS
         assert row["nx"] == 40 and row["steps"] == 3 and row["threads"] == 1
+        assert row["window_sizing"] == "steps"
         assert row["neighbour_layout"] == "rows"  # auto, on the CPU
         assert row["energy_budget"] is True  # a run's default, read back from the solver
         assert row["particles"] > row["fluid_particles"] == 40 * 4
@@ -71,15 +73,28 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
         busy = 100 * statistics.median(c / (w * 1) for c, w in zip(cpu, walls, strict=True))
         assert line.split()[8:10] == [f"+-{cpu_spread:.0f}%", f"{busy:.0f}%"]
         assert line.split()[-1] == "on"
-    # without the budget, against the first call's results (which had it)
+    # the default sizing (a number of particle-steps), without the budget, against the
+    # first call's results (3 steps, with the budget)
     plot, second = tmp_path / "scaling.png", tmp_path / "second.json"
     again = ["--scheme", "paper", "--warmup", "0", "--compare", str(first), "--plot", str(plot)]
-    assert main([*tiny, *again, "--energy-budget", "off", "--json", str(second)]) == 0
+    again += ["--particle-steps", "6000", "--energy-budget", "off", "--json", str(second)]
+    assert main([*tiny, *again]) == 0
     (line,) = [line for line in capsys.readouterr().out.splitlines() if "vs reference" in line]
-    assert line.endswith("vs reference (budget on)") and " off " in line
+    assert line.endswith("vs reference (3 steps, budget on)") and " off " in line
     (row,) = json.loads(second.read_text())["results"]
     assert row["energy_budget"] is False  # the solver's own flag: the option reached it
+    assert row["window_sizing"] == "particle-steps"
+    assert row["steps"] == window_steps(row["particles"], 6000) > 10
     assert plot.stat().st_size > 1000
+
+
+def test_default_windows_are_a_fixed_number_of_particle_steps():
+    # the same steps for one size and preset in every call: 500 x 50, paper (28,332
+    # particles); the small sizes capped, the largest at least 10 steps
+    assert window_steps(28332, 50_000_000) == 1765
+    assert window_steps(1690, 50_000_000) == 10_000
+    assert window_steps(1_019_446, 50_000_000) == 50
+    assert window_steps(300, 1000) == 10
 
 
 def test_a_bench_json_of_0_3_reads_as_the_paper_scheme(tmp_path):
@@ -91,6 +106,7 @@ def test_a_bench_json_of_0_3_reads_as_the_paper_scheme(tmp_path):
     path.write_text(json.dumps({"results": [old]}))
     (row,) = read_json(path)
     assert row.scheme == "paper" and row.repeats == [5.3e6]
+    assert row.window_sizing == "unrecorded"
 
 
 def test_bench_rejects_bad_sizes(capsys):

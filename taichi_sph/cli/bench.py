@@ -6,7 +6,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..bench import DEFAULT_REPEATS, DEFAULT_SCHEMES, DEFAULT_WARMUP, DEFAULT_WINDOW_SECONDS
+from ..bench import (
+    DEFAULT_PARTICLE_STEPS,
+    DEFAULT_REPEATS,
+    DEFAULT_SCHEMES,
+    DEFAULT_WARMUP,
+    MAX_WINDOW_STEPS,
+)
 from ..config import SCHEME_PRESETS, CaseConfig, ConfigError, RuntimeConfig
 from .common import EXIT_OK, add_runtime_options, number
 
@@ -39,15 +45,22 @@ def add_parser(commands) -> None:
         default=DEFAULT_REPEATS,
         help=f"timed windows per size and preset (default {DEFAULT_REPEATS})",
     )
-    bench.add_argument(
+    window = bench.add_mutually_exclusive_group()
+    window.add_argument(
+        "--particle-steps",
+        type=number,
+        default=DEFAULT_PARTICLE_STEPS,
+        help=f"particle-steps of each window (default {DEFAULT_PARTICLE_STEPS:.0e}: the same "
+        f"steps in every call for one size and preset, at most {MAX_WINDOW_STEPS:,})",
+    )
+    window.add_argument(
         "--seconds",
         type=number,
-        default=DEFAULT_WINDOW_SECONDS,
-        help=f"wall time of each window (default {DEFAULT_WINDOW_SECONDS:g} s; sets the steps)",
+        default=None,
+        help="wall time of each window instead, s (its steps from a short timing, so they "
+        "differ from call to call)",
     )
-    bench.add_argument(
-        "--steps", type=int, default=None, help="timed steps per window (instead of --seconds)"
-    )
+    window.add_argument("--steps", type=int, default=None, help="timed steps per window")
     bench.add_argument(
         "--warmup",
         type=int,
@@ -92,8 +105,10 @@ def command(args: argparse.Namespace) -> int:
         raise ConfigError(f"--warmup must be >= 0, got {args.warmup}")
     if args.repeat < 1:
         raise ConfigError(f"--repeat must be >= 1, got {args.repeat}")
-    if args.seconds <= 0:
+    if args.seconds is not None and args.seconds <= 0:
         raise ConfigError(f"--seconds must be positive, got {args.seconds:g}")
+    if args.particle_steps < 1:
+        raise ConfigError(f"--particle-steps must be >= 1, got {args.particle_steps:g}")
     reference = {(r.nx, r.scheme): r for r in read_json(args.compare)} if args.compare else {}
     print(HEADER, flush=True)
     results = []
@@ -108,6 +123,7 @@ def command(args: argparse.Namespace) -> int:
                 args.seconds,
                 runtime_config,
                 energy_budget=args.energy_budget == "on",
+                particle_steps=round(args.particle_steps),
             )
             results.append(result)
             print(format_row(result, reference.get((nx, scheme))), flush=True)
