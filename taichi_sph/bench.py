@@ -9,7 +9,9 @@ the current accelerates, and the neighbour lists fall due more and more often
 fifth 400).
 
 Speed is measured here, never in a test. Each size and preset runs in its own
-spawned process, so peak memory and compile times belong to it alone. The figure of
+spawned process, so peak memory and compile times belong to it alone, and the presets'
+windows alternate (one process computing at a time), so that a drift of the machine's
+speed during a call does not pass for a difference between presets. The figure of
 merit is particle-steps per second (fluid and wall particles, as PySPH counts them;
 fluid-particle-steps are in the JSON too) and the wall time per simulated second.
 
@@ -27,8 +29,11 @@ import multiprocessing
 import resource
 import statistics
 import time
+from collections.abc import Sequence
+from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from .config import RuntimeConfig
 
@@ -88,6 +93,9 @@ class BenchResult:
     """How the windows' steps were set: ``particle-steps`` (the default,
     :func:`window_steps`), ``seconds`` (from a short timing), ``steps`` (given); not
     recorded before 0.8.4."""
+    alternated: list[str] = field(default_factory=list)
+    """The presets whose windows alternated with this one's in its call, in the order
+    timed (empty: timed alone, or not recorded, before 0.8.5; :func:`measure_side_by_side`)."""
     energy_budget: bool = True
     """Whether the solver booked the energy budget (``output.energy_budget``, a user's
     run's default; it costs about a sixth of a step)."""
@@ -140,41 +148,78 @@ def window_steps(particles: int, particle_steps: int) -> int:
     return min(MAX_WINDOW_STEPS, max(MIN_WINDOW_STEPS, math.ceil(particle_steps / particles)))
 
 
-def _measure(
-    nx: int,
-    scheme: str,
-    steps: int | None,
-    warmup: int,
-    repeats: int,
-    window: float | None,
-    runtime_config: RuntimeConfig,
-    energy_budget: bool,
-    particle_steps: int,
-) -> BenchResult:
-    import taichi as ti
+class _Bench:
+    """One size and preset's solver, warmed up in a worker process, whose windows the
+    calling process times one at a time (:func:`measure_side_by_side`)."""
 
-    from . import runtime
-    from .config import CaseConfig, OutputConfig, SimulationConfig, scheme_preset
-    from .solver import Solver
+    def __init__(
+        self,
+        nx: int,
+        scheme: str,
+        steps: int | None,
+        warmup: int,
+        window: float | None,
+        runtime_config: RuntimeConfig,
+        energy_budget: bool,
+        particle_steps: int,
+    ) -> None:
+        import taichi as ti
 
-    config = SimulationConfig(
-        case=CaseConfig(nx=nx, density_light=910.0, density_heavy=1000.0),
-        scheme=scheme_preset(scheme, settle_steps=0),
-        runtime=runtime_config,
-        output=replace(OutputConfig(), energy_budget=energy_budget),
-    )
+        from . import runtime
+        from .config import CaseConfig, OutputConfig, SimulationConfig, scheme_preset
+        from .solver import Solver
 
-    def build_and_step() -> tuple[Solver, float]:
-        start = time.perf_counter()
-        solver = Solver(config)
-        solver.remove_gate()
-        solver.step()
-        ti.sync()
-        return solver, time.perf_counter() - start
+        self.nx, self.scheme, self.runtime_config = nx, scheme, runtime_config
+        config = SimulationConfig(
+            case=CaseConfig(nx=nx, density_light=910.0, density_heavy=1000.0),
+            scheme=scheme_preset(scheme, settle_steps=0),
+            runtime=runtime_config,
+            output=replace(OutputConfig(), energy_budget=energy_budget),
+        )
 
-    def timed(count: int) -> tuple[float, float, float, float | None]:
+        def build_and_step() -> tuple[Solver, float]:
+            start = time.perf_counter()
+            solver = Solver(config)
+            solver.remove_gate()
+            solver.step()
+            ti.sync()
+            return solver, time.perf_counter() - start
+
+        _, self.cold = build_and_step()
+        # a second run, as a new process would start it: the first solver's fields freed
+        # (so the peak memory is one solver's), its kernels from the offline cache
+        runtime.reset()
+        self.solver, self.warm = build_and_step()
+        self.threads = runtime.threads_in_use()
+        self.layout = runtime.neighbour_layout(runtime_config)
+        for _ in range(warmup):
+            self.solver.step()
+        self.warmed_up = self.solver.save_state()
+        self.particles = self.solver.n_fluid + self.solver.n_boundary
+        if steps is not None:
+            self.steps, self.sizing = steps, "steps"
+        elif window is not None:
+            probe, *_ = self._timed(20)
+            self.steps = max(MIN_WINDOW_STEPS, math.ceil(window / (probe / 20)))
+            self.sizing = "seconds"
+        else:
+            self.steps = window_steps(self.particles, particle_steps)
+            self.sizing = "particle-steps"
+        sort, self.rebuilds = self.solver.neighbourhood.sort, []
+
+        def counted_sort(then: object) -> None:
+            self.rebuilds.append(self.solver.step_count)
+            sort(then)
+
+        self.solver.neighbourhood.sort = counted_sort
+        self.windows: list[tuple[float, float, float, float | None]] = []
+
+    def _timed(self, count: int) -> tuple[float, float, float, float | None]:
         # wall s, simulated s, CPU s and the hypervisor's steal share of `count` steps
-        solver.restore_state(warmed_up)
+        import taichi as ti
+
+        solver = self.solver
+        solver.restore_state(self.warmed_up)
         ti.sync()
         ticks = machine_ticks()
         began, cpu, start = solver.time, time.process_time(), time.perf_counter()
@@ -184,64 +229,61 @@ def _measure(
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         return wall, solver.time - began, cpu, steal_share(ticks, machine_ticks())
 
-    _, cold = build_and_step()
-    # a second run, as a new process would start it: the first solver's fields freed (so
-    # the peak memory is one solver's), its kernels from the offline cache
-    runtime.reset()
-    solver, warm = build_and_step()
-    solver_threads = runtime.threads_in_use()
-    for _ in range(warmup):
-        solver.step()
-    warmed_up = solver.save_state()
-    particles = solver.n_fluid + solver.n_boundary
-    if steps is not None:
-        sizing = "steps"
-    elif window is not None:
-        probe, *_ = timed(20)
-        steps, sizing = max(MIN_WINDOW_STEPS, math.ceil(window / (probe / 20))), "seconds"
-    else:
-        steps, sizing = window_steps(particles, particle_steps), "particle-steps"
-    sort, rebuilds = solver.neighbourhood.sort, []
+    def time_window(self) -> None:
+        """Time one more window of ``steps`` steps from the warmed-up state."""
+        self.windows.append(self._timed(self.steps))
 
-    def counted_sort(then: object) -> None:
-        rebuilds.append(solver.step_count)
-        sort(then)
+    def result(self) -> BenchResult:
+        """The windows timed so far, as one :class:`BenchResult`."""
+        windows, steps, particles = self.windows, self.steps, self.particles
+        rates = [particles * steps / elapsed for elapsed, *_ in windows]
+        elapsed = statistics.median(e for e, *_ in windows)
+        simulated = sum(s for _, s, *_ in windows) / len(windows)
+        per_simulated = elapsed / simulated
+        paper = PAPER_SECONDS_PER_SIMULATED_SECOND * particles / PAPER_PARTICLES
+        return BenchResult(
+            nx=self.nx,
+            scheme=self.scheme,
+            particles=particles,
+            fluid_particles=self.solver.n_fluid,
+            steps=steps,
+            window_sizing=self.sizing,
+            rebuilds=len(self.rebuilds) // len(windows),
+            particle_steps_per_second=statistics.median(rates),
+            particle_steps_per_second_min=min(rates),
+            particle_steps_per_second_max=max(rates),
+            seconds_per_step=elapsed / steps,
+            time_step=simulated / steps,
+            wall_seconds_per_simulated_second=per_simulated,
+            speedup_vs_paper=paper / per_simulated,
+            compile_seconds_cold=self.cold,
+            compile_seconds_warm=self.warm,
+            peak_memory_bytes=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+            arch=self.runtime_config.arch,
+            precision=self.runtime_config.precision,
+            threads=self.threads,
+            neighbour_layout=self.layout,
+            energy_budget=self.solver.budget,
+            repeats=rates,
+            cpu_seconds=[cpu for *_, cpu, _ in windows],
+            steal_shares=[steal for *_, steal in windows],
+        )
 
-    solver.neighbourhood.sort = counted_sort
-    windows = [timed(steps) for _ in range(repeats)]
-    rates = [particles * steps / elapsed for elapsed, *_ in windows]
-    median = statistics.median(rates)
-    elapsed = statistics.median(e for e, *_ in windows)
-    simulated = sum(s for _, s, *_ in windows) / repeats
-    per_simulated = elapsed / simulated
-    paper = PAPER_SECONDS_PER_SIMULATED_SECOND * particles / PAPER_PARTICLES
-    return BenchResult(
-        nx=nx,
-        scheme=scheme,
-        particles=particles,
-        fluid_particles=solver.n_fluid,
-        steps=steps,
-        window_sizing=sizing,
-        rebuilds=len(rebuilds) // repeats,
-        particle_steps_per_second=median,
-        particle_steps_per_second_min=min(rates),
-        particle_steps_per_second_max=max(rates),
-        seconds_per_step=elapsed / steps,
-        time_step=simulated / steps,
-        wall_seconds_per_simulated_second=per_simulated,
-        speedup_vs_paper=paper / per_simulated,
-        compile_seconds_cold=cold,
-        compile_seconds_warm=warm,
-        peak_memory_bytes=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-        arch=runtime_config.arch,
-        precision=runtime_config.precision,
-        threads=solver_threads,
-        neighbour_layout=runtime.neighbour_layout(runtime_config),
-        energy_budget=solver.budget,
-        repeats=rates,
-        cpu_seconds=[cpu for *_, cpu, _ in windows],
-        steal_shares=[steal for *_, steal in windows],
-    )
+
+_WORKER: dict[str, _Bench] = {}
+"""The worker process's bench (one per process)."""
+
+
+def _prepare(*arguments) -> None:
+    _WORKER["bench"] = _Bench(*arguments)
+
+
+def _time_window() -> None:
+    _WORKER["bench"].time_window()
+
+
+def _result() -> BenchResult:
+    return _WORKER["bench"].result()
 
 
 def cpu_ticks(proc_stat: str) -> tuple[int, int]:
@@ -272,9 +314,9 @@ def steal_share(before: tuple[int, int] | None, after: tuple[int, int] | None) -
     return (after[0] - before[0]) / (after[1] - before[1])
 
 
-def measure(
+def measure_side_by_side(
     nx: int,
-    scheme: str = "paper",
+    schemes: Sequence[str] = DEFAULT_SCHEMES,
     steps: int | None = None,
     warmup: int = DEFAULT_WARMUP,
     repeats: int = DEFAULT_REPEATS,
@@ -282,26 +324,58 @@ def measure(
     runtime_config: RuntimeConfig | None = None,
     energy_budget: bool = True,
     particle_steps: int = DEFAULT_PARTICLE_STEPS,
-) -> BenchResult:
-    """Benchmark one size and preset in a fresh spawned process: ``repeats`` windows of
-    ``steps`` steps each; without ``steps``, of about ``window`` wall seconds each (sized
-    by a short timing) or, without either, of :func:`window_steps` for
-    ``particle_steps``. On ``runtime_config`` (default: the CPU, f32, threads by size),
-    booking the energy budget or not."""
+) -> list[BenchResult]:
+    """Benchmark one size in each of ``schemes``, each preset in a fresh spawned process:
+    ``repeats`` windows of ``steps`` steps each; without ``steps``, of about ``window``
+    wall seconds each (sized by a short timing) or, without either, of
+    :func:`window_steps` for ``particle_steps``. On ``runtime_config`` (default: the
+    CPU, f32, threads by size), booking the energy budget or not.
+
+    The presets' windows alternate (window 1 of each, then window 2 of each, ...; only
+    one process computes at a time), so a change of the machine's speed during the
+    call reaches them alike, and window ``k`` of two presets compare
+    (:func:`paired_ratios`)."""
+    arguments = (
+        steps,
+        warmup,
+        window,
+        runtime_config or RuntimeConfig(),
+        energy_budget,
+        particle_steps,
+    )
     context = multiprocessing.get_context("spawn")
-    with context.Pool(1) as pool:
-        arguments = (
-            nx,
-            scheme,
-            steps,
-            warmup,
-            repeats,
-            window,
-            runtime_config or RuntimeConfig(),
-            energy_budget,
-            particle_steps,
-        )
-        return pool.apply(_measure, arguments)
+    with ExitStack() as stack:
+        pools = [stack.enter_context(context.Pool(1)) for _ in schemes]
+        for pool, scheme in zip(pools, schemes, strict=True):
+            pool.apply(_prepare, (nx, scheme, *arguments))
+        for _ in range(repeats):
+            for pool in pools:
+                pool.apply(_time_window)
+        results = [pool.apply(_result) for pool in pools]
+    together = list(schemes) if len(schemes) > 1 else []
+    return [replace(result, alternated=together) for result in results]
+
+
+def measure(nx: int, scheme: str = "paper", **options: Any) -> BenchResult:
+    """:func:`measure_side_by_side` for one preset."""
+    (result,) = measure_side_by_side(nx, (scheme,), **options)
+    return result
+
+
+def paired_ratios(result: BenchResult, reference: BenchResult) -> list[float]:
+    """``result``'s particle-steps per second over ``reference``'s, window by window
+    (windows timed one after the other when both are of one
+    :func:`measure_side_by_side` call)."""
+    return [a / b for a, b in zip(result.repeats, reference.repeats, strict=True)]
+
+
+def format_pairing(result: BenchResult, reference: BenchResult) -> str:
+    """A table line: the median (min-max) of :func:`paired_ratios`."""
+    ratios = paired_ratios(result, reference)
+    return (
+        f"{result.nx:>5} {result.scheme}/{reference.scheme} window by window: "
+        f"x{statistics.median(ratios):.3f} ({min(ratios):.3f}-{max(ratios):.3f})"
+    )
 
 
 HEADER = (

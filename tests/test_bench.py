@@ -6,7 +6,7 @@ import statistics
 
 import pytest
 
-from taichi_sph.bench import cpu_ticks, read_json, steal_share, window_steps
+from taichi_sph.bench import cpu_ticks, paired_ratios, read_json, steal_share, window_steps
 from taichi_sph.cli import main
 
 KEYS = {
@@ -31,6 +31,7 @@ KEYS = {
     "threads",
     "neighbour_layout",
     "window_sizing",
+    "alternated",
     "energy_budget",
     "repeats",
     "cpu_seconds",
@@ -49,6 +50,7 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
         assert set(row) == KEYS
         assert row["nx"] == 40 and row["steps"] == 3 and row["threads"] == 1
         assert row["window_sizing"] == "steps"
+        assert row["alternated"] == ["paper", "improved"]
         assert row["neighbour_layout"] == "rows"  # auto, on the CPU
         assert row["energy_budget"] is True  # a run's default, read back from the solver
         assert row["particles"] > row["fluid_particles"] == 40 * 4
@@ -73,6 +75,21 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
         busy = 100 * statistics.median(c / (w * 1) for c, w in zip(cpu, walls, strict=True))
         assert line.split()[8:10] == [f"+-{cpu_spread:.0f}%", f"{busy:.0f}%"]
         assert line.split()[-1] == "on"
+    # the improved preset's windows over the paper's, window by window (they alternated)
+    paper, improved = read_json(first)
+    ratios = paired_ratios(improved, paper)
+    assert ratios == [a / b for a, b in zip(improved.repeats, paper.repeats, strict=True)]
+    ratios.sort()
+    (pairing,) = [line for line in printed.splitlines() if "window by window" in line]
+    assert pairing.split() == [
+        "40",
+        "improved/paper",
+        "window",
+        "by",
+        "window:",
+        f"x{ratios[1]:.3f}",
+        f"({ratios[0]:.3f}-{ratios[2]:.3f})",
+    ]
     # the default sizing (a number of particle-steps), without the budget, against the
     # first call's results (3 steps, with the budget)
     plot, second = tmp_path / "scaling.png", tmp_path / "second.json"
@@ -84,6 +101,7 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
     (row,) = json.loads(second.read_text())["results"]
     assert row["energy_budget"] is False  # the solver's own flag: the option reached it
     assert row["window_sizing"] == "particle-steps"
+    assert row["alternated"] == []  # one preset: timed alone
     assert row["steps"] == window_steps(row["particles"], 6000) > 10
     assert plot.stat().st_size > 1000
 

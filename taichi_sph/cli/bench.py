@@ -22,9 +22,10 @@ def add_parser(commands) -> None:
         "bench",
         help="throughput of the s = 0.91 lock exchange (particle-steps per second)",
         description="Each size and preset in a fresh process: a warm-up, then --repeat timed "
-        "windows; prints the median with the min and max, their spread (half the range over "
-        "the median), and the wall time per simulated "
-        "second with the preset's own time step.",
+        "windows, the presets' windows alternating; prints the median with the min and max, "
+        "their spread (half the range over the median), the wall time per simulated "
+        "second with the preset's own time step, and each later preset's windows over the "
+        "first preset's, window by window.",
     )
     bench.add_argument(
         "--nx", type=int, nargs="+", default=[500], help="resolutions (default 500: 500 x 50)"
@@ -88,7 +89,16 @@ def add_parser(commands) -> None:
 
 
 def command(args: argparse.Namespace) -> int:
-    from ..bench import HEADER, SWEEP_NX, format_row, measure, plot_scaling, read_json, write_json
+    from ..bench import (
+        HEADER,
+        SWEEP_NX,
+        format_pairing,
+        format_row,
+        measure_side_by_side,
+        plot_scaling,
+        read_json,
+        write_json,
+    )
 
     sizes = SWEEP_NX if args.sweep else tuple(args.nx)
     for nx in sizes:
@@ -113,20 +123,22 @@ def command(args: argparse.Namespace) -> int:
     print(HEADER, flush=True)
     results = []
     for nx in sizes:
-        for scheme in args.scheme:
-            result = measure(
-                nx,
-                scheme,
-                args.steps,
-                args.warmup,
-                args.repeat,
-                args.seconds,
-                runtime_config,
-                energy_budget=args.energy_budget == "on",
-                particle_steps=round(args.particle_steps),
-            )
-            results.append(result)
-            print(format_row(result, reference.get((nx, scheme))), flush=True)
+        timed = measure_side_by_side(
+            nx,
+            args.scheme,
+            args.steps,
+            args.warmup,
+            args.repeat,
+            args.seconds,
+            runtime_config,
+            energy_budget=args.energy_budget == "on",
+            particle_steps=round(args.particle_steps),
+        )
+        for result in timed:
+            print(format_row(result, reference.get((nx, result.scheme))), flush=True)
+        for result in timed[1:]:
+            print(format_pairing(result, timed[0]), flush=True)
+        results += timed
     if args.json:
         write_json(results, args.json)
     if args.plot:
