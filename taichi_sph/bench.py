@@ -29,7 +29,7 @@ import multiprocessing
 import resource
 import statistics
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -229,9 +229,11 @@ class _Bench:
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         return wall, solver.time - began, cpu, steal_share(ticks, machine_ticks())
 
-    def time_window(self) -> None:
-        """Time one more window of ``steps`` steps from the warmed-up state."""
+    def time_window(self) -> float:
+        """Time one more window of ``steps`` steps from the warmed-up state; its
+        particle-steps per second."""
         self.windows.append(self._timed(self.steps))
+        return self.particles * self.steps / self.windows[-1][0]
 
     def result(self) -> BenchResult:
         """The windows timed so far, as one :class:`BenchResult`."""
@@ -278,8 +280,8 @@ def _prepare(*arguments) -> None:
     _WORKER["bench"] = _Bench(*arguments)
 
 
-def _time_window() -> None:
-    _WORKER["bench"].time_window()
+def _time_window() -> float:
+    return _WORKER["bench"].time_window()
 
 
 def _result() -> BenchResult:
@@ -324,6 +326,7 @@ def measure_side_by_side(
     runtime_config: RuntimeConfig | None = None,
     energy_budget: bool = True,
     particle_steps: int = DEFAULT_PARTICLE_STEPS,
+    on_window: Callable[[str, int, float], None] | None = None,
 ) -> list[BenchResult]:
     """Benchmark one size in each of ``schemes``, each preset in a fresh spawned process:
     ``repeats`` windows of ``steps`` steps each; without ``steps``, of about ``window``
@@ -334,7 +337,8 @@ def measure_side_by_side(
     The presets' windows alternate (window 1 of each, then window 2 of each, ...; only
     one process computes at a time), so a change of the machine's speed during the
     call reaches them alike, and window ``k`` of two presets compare
-    (:func:`paired_ratios`)."""
+    (:func:`paired_ratios`). ``on_window(scheme, k, rate)`` is called after each
+    window ``k`` (from 1) with its particle-steps per second."""
     arguments = (
         steps,
         warmup,
@@ -348,9 +352,11 @@ def measure_side_by_side(
         pools = [stack.enter_context(context.Pool(1)) for _ in schemes]
         for pool, scheme in zip(pools, schemes, strict=True):
             pool.apply(_prepare, (nx, scheme, *arguments))
-        for _ in range(repeats):
-            for pool in pools:
-                pool.apply(_time_window)
+        for k in range(1, repeats + 1):
+            for pool, scheme in zip(pools, schemes, strict=True):
+                rate = pool.apply(_time_window)
+                if on_window is not None:
+                    on_window(scheme, k, rate)
         results = [pool.apply(_result) for pool in pools]
     together = list(schemes) if len(schemes) > 1 else []
     return [replace(result, alternated=together) for result in results]

@@ -44,8 +44,16 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
     first = tmp_path / "first.json"
     assert main([*tiny, "--steps", "3", "--warmup", "1", "--json", str(first)]) == 0
     rows = json.loads(first.read_text())["results"]
-    printed = capsys.readouterr().out
+    captured = capsys.readouterr()
+    printed = captured.out
     assert [row["scheme"] for row in rows] == ["paper", "improved"]
+    # a line per window on standard error as it is timed, the presets alternating
+    progress = [line.split() for line in captured.err.splitlines() if "window" in line]
+    assert [(words[1], words[3]) for words in progress] == [
+        (f"{scheme}:", f"{k}/3,") for k in (1, 2, 3) for scheme in ("paper", "improved")
+    ]
+    rates = [float(words[4]) for words in progress]
+    assert rates == [round(r["repeats"][k] / 1e6, 3) for k in range(3) for r in rows]
     for row in rows:
         assert set(row) == KEYS
         assert row["nx"] == 40 and row["steps"] == 3 and row["threads"] == 1
@@ -95,8 +103,10 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
     plot, second = tmp_path / "scaling.png", tmp_path / "second.json"
     again = ["--scheme", "paper", "--warmup", "0", "--compare", str(first), "--plot", str(plot)]
     again += ["--particle-steps", "6000", "--energy-budget", "off", "--json", str(second)]
-    assert main([*tiny, *again]) == 0
-    (line,) = [line for line in capsys.readouterr().out.splitlines() if "vs reference" in line]
+    assert main([*tiny, *again, "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert "window" not in captured.err
+    (line,) = [line for line in captured.out.splitlines() if "vs reference" in line]
     assert line.endswith("vs reference (3 steps, budget on)") and " off " in line
     (row,) = json.loads(second.read_text())["results"]
     assert row["energy_budget"] is False  # the solver's own flag: the option reached it

@@ -4,6 +4,8 @@ within one call (median, min and max, spread), and the wall time per simulated s
 from __future__ import annotations
 
 import argparse
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from ..bench import (
@@ -86,6 +88,22 @@ def add_parser(commands) -> None:
     bench.add_argument(
         "--plot", type=Path, default=None, help="PNG of particle-steps/s against particles"
     )
+    bench.add_argument(
+        "--quiet", action="store_true", help="no line per timed window on standard error"
+    )
+
+
+def window_progress(nx: int, repeats: int) -> Callable[[str, int, float], None]:
+    """A bench's ``on_window``: one line per timed window on standard error."""
+
+    def report(scheme: str, k: int, rate: float) -> None:
+        print(
+            f"  {nx} {scheme}: window {k}/{repeats}, {rate / 1e6:.3f} M particle-steps/s",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    return report
 
 
 def command(args: argparse.Namespace) -> int:
@@ -133,6 +151,7 @@ def command(args: argparse.Namespace) -> int:
             runtime_config,
             energy_budget=args.energy_budget == "on",
             particle_steps=round(args.particle_steps),
+            on_window=None if args.quiet else window_progress(nx, args.repeat),
         )
         for result in timed:
             print(format_row(result, reference.get((nx, result.scheme))), flush=True)
