@@ -33,7 +33,6 @@ from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
 
 from .config import RuntimeConfig
 
@@ -360,12 +359,6 @@ def measure_side_by_side(
         results = [pool.apply(_result) for pool in pools]
     together = list(schemes) if len(schemes) > 1 else []
     return [replace(result, alternated=together) for result in results]
-
-
-def measure(nx: int, scheme: str = "paper", **options: Any) -> BenchResult:
-    """:func:`measure_side_by_side` for one preset."""
-    (result,) = measure_side_by_side(nx, (scheme,), **options)
-    return result
 
 
 def paired_ratios(result: BenchResult, reference: BenchResult) -> list[float]:
