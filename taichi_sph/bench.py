@@ -94,7 +94,8 @@ class BenchResult:
     recorded before 0.8.4."""
     alternated: list[str] = field(default_factory=list)
     """The presets whose windows alternated with this one's in its call, in the order
-    timed (empty: timed alone, or not recorded, before 0.8.5; :func:`measure_side_by_side`)."""
+    timed (empty: timed alone, or, before 0.8.5, not recorded;
+    :func:`measure_side_by_side`)."""
     energy_budget: bool = True
     """Whether the solver booked the energy budget (``output.energy_budget``, a user's
     run's default; it costs about a sixth of a step)."""
@@ -232,12 +233,16 @@ class _Bench:
         """Time one more window of ``steps`` steps from the warmed-up state; its
         particle-steps per second."""
         self.windows.append(self._timed(self.steps))
-        return self.particles * self.steps / self.windows[-1][0]
+        return self._rate(self.windows[-1][0])
+
+    def _rate(self, elapsed: float) -> float:
+        # particle-steps per second of a window that took `elapsed` wall seconds
+        return self.particles * self.steps / elapsed
 
     def result(self) -> BenchResult:
         """The windows timed so far, as one :class:`BenchResult`."""
         windows, steps, particles = self.windows, self.steps, self.particles
-        rates = [particles * steps / elapsed for elapsed, *_ in windows]
+        rates = [self._rate(elapsed) for elapsed, *_ in windows]
         elapsed = statistics.median(e for e, *_ in windows)
         simulated = sum(s for _, s, *_ in windows) / len(windows)
         per_simulated = elapsed / simulated
