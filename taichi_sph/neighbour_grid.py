@@ -469,7 +469,7 @@ class FluidNeighbourhood:
         """Sort the particles into their cells (reordering every carried field) and list
         every particle's neighbours within the widest support plus the skin; in the
         same loop, ``then.after_listing(i)`` for each particle ``i`` once its list is
-        built (a ``@ti.func``: the solver's)."""
+        built, after ``then.before_listing()`` (``@ti.func``: the solver's)."""
         radius = self.list_radius_for(self.widest_h[None])
         self._sort_and_list(int(self._sorted), radius, then)
         self._sorted = True
@@ -489,6 +489,7 @@ class FluidNeighbourhood:
         self._sort_test[1] = radius
         self.sort_due[None] = 0
         self.lists.most[None] = 0
+        then.before_listing()
         listed = ti.cast(radius, self.widest_h.dtype)
         ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.fluid.n):

@@ -92,13 +92,15 @@ def neighbour_layout(runtime: RuntimeConfig) -> str:
     return "rows" if runtime.arch == "cpu" else "columns"
 
 
-GPU_BYTES_PER_PARTICLE = 2048
+GPU_BYTES_PER_PARTICLE = 2560
 """Device memory reserved per fluid particle on CUDA. Taichi reserves its whole pool
 there when it starts (``device_memory_GB``, 1 GB unless told) and every field comes
 out of it, so a run must ask for enough up front: the fields of a lock exchange take
 770 bytes per fluid particle in f32 and 990 in f64 (all fields summed on the CPU at
-500 x 50 and 1000 x 100, both presets), about 0.77 and 0.99 GB at 10^6 particles;
-this is twice as much."""
+500 x 50 and 1000 x 100, both presets, 0.8.5), about 0.77 and 0.99 GB at 10^6
+particles; the walls' lists (0.8.6) add 50 bytes at 10^6 particles and up to 320 at
+100 x 10 (1,386 in all there, improved, f64), where most particles are near a wall.
+This is 1.8 times the most."""
 GPU_BASE_GB = 0.5
 """Device memory reserved on CUDA besides the particles' share (Taichi's own), GB."""
 

@@ -17,6 +17,7 @@ The solver does no file I/O, printing or plotting: it exposes :meth:`Solver.step
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -42,6 +43,10 @@ from .time_integration import (
     settling_damping,
 )
 from .walls import WallContext, build_walls
+
+NEAR_WALL_ROOM = 2.0
+"""Slots for the wall lists of fluid particles near the walls, as a multiple of the fluid
+particles the cells marked near a wall hold at the rest spacing (at most one a particle)."""
 
 
 @ti.data_oriented
@@ -86,10 +91,13 @@ class Solver:
             ),
         )
         self._continuity_walls = tuple(wall for wall in self.walls if wall.joins_continuity)
-        self._near_walls = ti.field(ti.i32, self.n_fluid)
-        """1 for a particle that some wall particle may be within reach of until the
-        lists fall due (:meth:`_mark_near_walls`); the pair passes skip the walls'
-        rows for the others."""
+        self._wall_slot = ti.field(ti.i32, self.n_fluid)
+        """The slot of the walls' lists of a particle that some wall particle may be within
+        reach of until the lists fall due, else -1 (:meth:`mark_near_walls`); the pair
+        passes skip the walls for the others."""
+        self._slots_taken = ti.field(ti.i32, ())
+        self._wall_lists_short = ti.field(ti.i32, ())
+        """1 if the last listing ran out of slots or of room in a wall list."""
         self._wall_cells = ti.field(ti.i32, self.geometry.n_cells)
         """1 for a grid cell with some wall particle within :attr:`_wall_cell_reach`
         of a point in it (:meth:`_mark_wall_cells`)."""
@@ -112,6 +120,7 @@ class Solver:
         """Damped settling steps taken (sets the damping schedule)."""
 
         self._mark_wall_cells()
+        self._allocate_wall_lists()
         self.fluid.load_at_rest(self.state)
         self.neighbourhood.widest_h[None] = max(
             parameters.smoothing_length, float(self.state.smoothing_length.max())
@@ -132,6 +141,36 @@ class Solver:
             self.check_health()  # the run has gone unstable: name the cause, not the lists
         self.neighbourhood.sort(then=self)
         self.health.check_neighbour_lists(self.neighbourhood, self._where)
+        self._check_wall_lists()
+
+    def _allocate_wall_lists(self) -> None:
+        # slots for the particles in the cells marked near a wall (NEAR_WALL_ROOM), each
+        # model's lists as long as its particles within the widest reach allow
+        g = self.geometry
+        marked = int(self._wall_cells.to_numpy().sum())
+        at_rest = marked * g.cell_width * g.row_height / self.parameters.particle_spacing**2
+        self.wall_slots = min(self.n_fluid, math.ceil(NEAR_WALL_ROOM * at_rest))
+        for wall in self.walls:
+            wall.allocate_lists(self.wall_slots, self._wall_cell_reach, self._wall_cells)
+
+    def _check_wall_lists(self) -> None:
+        # SimulationError if the last listing ran out of room (one number read back).
+        if self._wall_lists_short[None]:
+            raise SimulationError(
+                f"more fluid particles near the walls than the {self.wall_slots} slots of "
+                f"the wall lists, or more wall particles within reach of one than a list "
+                f"holds, {self._where()}: the particles have clustered against the walls",
+                "neighbours",
+            )
+
+    @ti.func
+    def before_listing(self):
+        """What a re-sort does before the loop that lists the neighbours: the walls'
+        lists start afresh."""
+        self._slots_taken[None] = 0
+        self._wall_lists_short[None] = 0
+        for m in ti.static(range(len(self.walls))):
+            self.walls[m].start_listing()
 
     @ti.func
     def after_listing(self, i):
@@ -155,8 +194,13 @@ class Solver:
             )
             self._wall_cells[c] = self._any_wall_within(centre, reach)
 
+    def _mark_near_walls(self) -> None:
+        self._list_near_walls()
+        self._check_wall_lists()
+
     @ti.kernel
-    def _mark_near_walls(self):
+    def _list_near_walls(self):
+        self.before_listing()
         ti.loop_config(serialize=ti.static(runtime.serial_loops()))
         for i in range(self.n_fluid):
             self.mark_near_walls(i)
@@ -165,19 +209,30 @@ class Solver:
     def mark_near_walls(self, i):
         # Until the lists fall due a particle stays within its drift of where the lists
         # were built, and every pair support plus that drift is within the list radius
-        # (FluidNeighbourhood.decide_sort): a particle with no wall particle within
-        # reach (the list radius and a skin against round-off) of that place finds none
-        # in its support, and the walls' rows would add nothing to its sums. Skipping
-        # them for those leaves the bits as they were (at 500 x 50, 87-91 % of the
-        # particles: a tenth of each pair pass). Particles in unmarked cells (marked for
-        # the widest lists) are not near; the others are searched.
+        # (FluidNeighbourhood.decide_sort): the wall particles within reach (the list
+        # radius and a skin against round-off) of that place are all that can enter its
+        # support. Particles in unmarked cells (marked for the widest lists) have none;
+        # the others take a slot and list each model's particles within reach there,
+        # which the pair passes sum over. A particle with none gives its slot up (-1),
+        # and the passes skip the walls for it (at 500 x 50, 87-91 % of the particles).
         reach = self.neighbourhood.list_reach()
         x_i = self.neighbourhood.lists.position[i]
         cell = self.geometry.cell_holding(x_i)
-        near = 0
+        slot = -1
         if reach > self._wall_cell_reach or cell < 0 or self._wall_cells[cell]:
-            near = self._any_wall_within(x_i, reach)
-        self._near_walls[i] = near
+            slot = ti.atomic_add(self._slots_taken[None], 1)
+            found = 0
+            if slot < self.wall_slots:
+                for m in ti.static(range(len(self.walls))):
+                    listed = self.walls[m].list_within(slot, x_i, reach)
+                    found += listed
+                    if listed > self.walls[m].list_room:
+                        self._wall_lists_short[None] = 1
+            else:
+                self._wall_lists_short[None] = 1
+            if found == 0:
+                slot = -1
+        self._wall_slot[i] = slot
 
     @ti.func
     def _any_wall_within(self, x, reach):
@@ -292,12 +347,10 @@ class Solver:
                             )
                 acc -= ti.select(inside, (self.fluid.mass[j] * term * f) * r_ij, 0.0)
             fluid_acc = acc
-            if self._near_walls[i]:
-                radius = self.neighbourhood.support_radius()
-                first_row, last_row = self.geometry.rows_within(x_i, radius)
-                for row in range(first_row, last_row + 1):
-                    for m in ti.static(range(len(self.walls))):
-                        acc = self.walls[m].add_force_in_row(i, row, radius, acc)
+            slot = self._wall_slot[i]
+            if slot >= 0:
+                for m in ti.static(range(len(self.walls))):
+                    acc = self.walls[m].add_force(i, slot, acc)
             self.fluid.acceleration[i] = acc
             if ti.static(self.budget):
                 pressure_acc = fluid_acc - body - viscous_acc - tensile_acc
@@ -376,14 +429,12 @@ class Solver:
             grad_c = ti.Vector([grad_c_x.sum(), grad_c_y.sum()])
             xsph = ti.Vector([xsph_x.sum(), xsph_y.sum()])
             if ti.static(len(self._continuity_walls) > 0):  # noqa: SIM102 (compile-time)
-                if self._near_walls[i]:
-                    radius = self.neighbourhood.support_radius()
-                    first_row, last_row = self.geometry.rows_within(x_i, radius)
-                    for row in range(first_row, last_row + 1):
-                        for m in ti.static(range(len(self._continuity_walls))):
-                            rate, grad_c = self._continuity_walls[m].add_density_rate_in_row(
-                                i, row, radius, rate, grad_c
-                            )
+                slot = self._wall_slot[i]
+                if slot >= 0:
+                    for m in ti.static(range(len(self._continuity_walls))):
+                        rate, grad_c = self._continuity_walls[m].add_density_rate(
+                            i, slot, rate, grad_c
+                        )
             self.fluid.density_rate[i] = rate
             if ti.static(self.budget and self.terms.density_diffusion.active):
                 self.fluid.diffusion_rate[i] = diffusion
@@ -475,10 +526,10 @@ class Solver:
         self.fluid.clear_term_work()
 
     def near_walls(self) -> np.ndarray:
-        """Which particles (initial order) the pair passes sum the walls' rows for until
-        the lists fall due: the others have no wall particle within reach."""
+        """Which particles (initial order) the pair passes sum the walls for until the
+        lists fall due: the others have no wall particle within reach."""
         flags = np.empty(self.n_fluid, dtype=bool)
-        flags[self.fluid.particle_id.to_numpy()] = self._near_walls.to_numpy() == 1
+        flags[self.fluid.particle_id.to_numpy()] = self._wall_slot.to_numpy() >= 0
         return flags
 
     def term_work(self) -> np.ndarray:

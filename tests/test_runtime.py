@@ -130,7 +130,7 @@ def test_the_cuda_memory_pool_holds_a_solvers_fields_with_room_to_spare():
     assert 1.5 * measured <= runtime.GPU_BYTES_PER_PARTICLE * solver.n_fluid
     assert runtime.device_memory_gb(None) == runtime.device_memory_gb(1000) == 1.0
     per_particle_gb = measured / solver.n_fluid / 2**30
-    assert 1.5 * per_particle_gb * 10**6 < runtime.device_memory_gb(10**6) < 3.0  # 2.4 GB
+    assert 1.5 * per_particle_gb * 10**6 < runtime.device_memory_gb(10**6) < 3.0  # 2.9 GB
 
 
 def test_a_cuda_start_asks_taichi_for_a_pool_sized_for_the_run(monkeypatch):

@@ -2,22 +2,33 @@
 :class:`WallParticles`, the fixed particles of one model sorted into the cells of the
 grid geometry that the fluid's grid uses too (so one row loop serves both).
 
-A wall model's particles join the fluid's pair passes row by row: for every grid row
-within a fluid particle's support, the solver asks each wall for its
-:meth:`WallParticles.add_force_in_row` (and, if the model joins the continuity
-equation, :meth:`WallParticles.add_density_rate_in_row`), in a fixed order.
+A wall model's particles join the fluid's pair passes: for a fluid particle near the
+walls, the solver asks each wall model in turn for its :meth:`WallParticles.add_force`
+(and, if the model joins the continuity equation,
+:meth:`WallParticles.add_density_rate`).
+
+Each fluid particle near the walls has a list of each model's particles within reach
+(:meth:`WallParticles.list_within`, built with the fluid's neighbour lists and kept as
+long as they are), which its pair sums loop over. The lists are kept in *slots*, one
+for each fluid particle that the walls may be within reach of, handed out as the lists
+are built.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 import taichi as ti
 
-from ..neighbour_grid import GridGeometry, NeighbourGrid
+from ..neighbour_grid import PAIR_LANES, GridGeometry, NeighbourGrid
 from ..particles import FixedParticles
+
+PROBE_SPACING = 0.25
+"""Spacing of the probes that bound how many wall particles a list must hold, in
+particle spacings (:meth:`WallParticles.allocate_lists`)."""
 
 if TYPE_CHECKING:
     from ..config import SimulationConfig
@@ -91,6 +102,92 @@ class WallParticles:
         self.particles = FixedParticles(len(position), context.real)
         self.grid = NeighbourGrid(context.geometry, len(position))
         self.load(position)
+        self.reached = ti.field(ti.i32, max(len(position), 1))
+        """The last listing that found each particle within reach of a fluid particle
+        (:attr:`listing`), or an earlier one."""
+        self.listing = ti.field(ti.i32, ())
+        """How many times the lists were built."""
+        self._most = ti.field(ti.i32, ())
+        self.list_room = 0
+        """Entries a list has room for (:meth:`allocate_lists`)."""
+        self.listed: ti.Field | None = None
+        self.listed_count: ti.Field | None = None
+
+    def allocate_lists(self, slots: int, reach: float, cells: ti.Field) -> None:
+        """Room for the lists of ``slots`` fluid particles in the grid cells marked in
+        ``cells`` (1: marked), each for a reach of at most ``reach`` (m): as many entries
+        as this model's particles within that reach of any point of those cells, and a
+        spare one where the build of a full list writes its candidates.
+
+        The most is bounded by counting them within ``reach + d`` of probes ``s`` apart
+        over each marked cell: every point of a cell is within ``d = s / sqrt(2)`` of a
+        probe, so a disc of radius ``reach`` around it lies in the probe's wider one.
+        """
+        g = self.grid.geometry
+        spacing = PROBE_SPACING * self.context.parameters.particle_spacing
+        self._probes = (math.ceil(g.cell_width / spacing), math.ceil(g.row_height / spacing))
+        self._bound_radius = reach + spacing / math.sqrt(2.0)
+        self._probed_cells = cells
+        self._most_within()
+        self.list_room = max(int(self._most[None]), 1)
+        width = -(-(self.list_room + 1) // PAIR_LANES) * PAIR_LANES
+        self.listed = ti.field(ti.i32, (max(slots, 1), width))
+        """Slot ``s``'s list: ``listed[s, 0 .. listed_count[s] - 1]``, ascending, then
+        spare entries up to a whole number of :data:`PAIR_LANES` blocks (as
+        :attr:`NeighbourList.neighbours`: every entry holds a particle index)."""
+        self.listed_count = ti.field(ti.i32, max(slots, 1))
+
+    @ti.kernel
+    def _most_within(self):
+        # The most particles within `_bound_radius` of a probe of a marked cell (probes
+        # on the cell's edges and corners included).
+        g = self.grid.geometry
+        radius = self._bound_radius
+        across, up = ti.static(self._probes)
+        self._most[None] = 0
+        for c, a, b in ti.ndrange(g.n_cells, across + 1, up + 1):
+            if self._probed_cells[c]:
+                x = ti.Vector(
+                    [
+                        g.origin_x + (c % g.nx + a / across) * g.cell_width,
+                        g.origin_z + (c // g.nx + b / up) * g.row_height,
+                    ]
+                )
+                found = 0
+                first_row, last_row = self.grid.rows_within(x, radius)
+                for row in range(first_row, last_row + 1):
+                    first, end = self.grid.slots_within(x, radius, row)
+                    for w in range(first, end):
+                        r = x - self.particles.position[w]
+                        found += ti.cast(r.dot(r) < radius * radius, ti.i32)
+                ti.atomic_max(self._most[None], found)
+
+    @ti.func
+    def start_listing(self):
+        """Open a new listing (serial code, before the lists are built)."""
+        self.listing[None] += 1
+
+    @ti.func
+    def list_within(self, slot, x, reach):
+        """List in ``slot`` this model's particles within ``reach`` (m) of ``x``, marking
+        them reached; returns how many there are (more than :attr:`list_room`: the list
+        was cut short)."""
+        found = 0
+        listing = self.listing[None]
+        first_row, last_row = self.grid.rows_within(x, reach)
+        for row in range(first_row, last_row + 1):
+            first, end = self.grid.slots_within(x, reach, row)
+            for w in range(first, end):
+                r = x - self.particles.position[w]
+                # every candidate is written where the next entry goes (no branch on the
+                # test, as in NeighbourList.list_one)
+                self.listed[slot, ti.min(found, self.list_room)] = w
+                within = r.dot(r) < reach * reach
+                found += ti.cast(within, ti.i32)
+                if within:
+                    self.reached[w] = listing
+        self.listed_count[slot] = ti.min(found, self.list_room)
+        return found
 
     @staticmethod
     def layout(config: SimulationConfig, parameters: Parameters) -> WallLayout:
@@ -138,13 +235,13 @@ class WallParticles:
         """Continue from :meth:`state` of a wall of the same configuration."""
 
     @ti.func
-    def add_force_in_row(self, i, row, radius, acc):
-        """``acc`` (m s-2) plus the force per unit mass of this row's wall particles on
-        fluid particle ``i``."""
+    def add_force(self, i, slot, acc):
+        """``acc`` (m s-2) plus the force per unit mass of the listed wall particles
+        (``slot``'s list) on fluid particle ``i``."""
         raise NotImplementedError
 
     @ti.func
-    def add_density_rate_in_row(self, i, row, radius, rate, concentration_gradient):
+    def add_density_rate(self, i, slot, rate, concentration_gradient):
         """``rate`` (kg m-3 s-1) and the shifting ``concentration_gradient`` (m-1)
-        plus this row's wall particles' share (models that join the continuity sum)."""
+        plus the listed wall particles' share (models that join the continuity sum)."""
         raise NotImplementedError

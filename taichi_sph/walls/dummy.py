@@ -14,6 +14,11 @@ density ``rho_w = rho0_i (1 + p_w/B)^(1/gamma)``, so a particle beside a wall se
 kernel and feels the full pressure gradient along the wall (free slip: no viscosity
 or XSPH with walls unless ``boundary_viscosity``). A wall pushes but never pulls, and
 at least as hard as a pair at ``wall_pressure_floor``.
+
+``p_w``, the pressure the momentum sums see there and ``1/rho_w`` for each phase (the
+fluid particles' rest densities are their phases') are computed once a step for each
+wall particle some fluid particle listed, before the force pass; the pair sums over a
+fluid particle's list are branch-free, in blocks of ``neighbour_grid.PAIR_LANES``.
 """
 
 from __future__ import annotations
@@ -25,10 +30,10 @@ import taichi as ti
 
 from ..config import SimulationConfig
 from ..continuity import density_rate
-from ..neighbour_grid import PAIR_LOOP_BLOCK
+from ..neighbour_grid import PAIR_LOOP_BLOCK, pair_lanes
 from ..parameters import SMOOTHING_LENGTH_HEADROOM, Parameters
 from ..runtime import serial_loops
-from ..smoothing_kernels import wendland_c2, wendland_c2_derivative
+from ..smoothing_kernels import wendland_c2, wendland_c2_pair
 from .base import TankWalls, WallContext, WallLayout, WallParticles
 
 
@@ -87,6 +92,7 @@ class DummyWalls(WallParticles):
     def __init__(self, position: np.ndarray, context: WallContext) -> None:
         super().__init__(position, context)
         self.neighbourhood = context.neighbourhood
+        self.real = context.real
         self.pressure = ti.field(context.real, max(len(position), 1))
         """Pressure extrapolated onto each wall particle (cell order), Pa."""
         self.particle_spacing = context.parameters.particle_spacing
@@ -94,6 +100,13 @@ class DummyWalls(WallParticles):
         self.gravity = context.config.case.gravity
         self.pressure_floor = context.parameters.wall_pressure_floor
         """The least pressure the walls push with, as the momentum sums see it, Pa."""
+        case = context.config.case
+        self.phase_rest_density = (case.density_light, case.density_heavy)
+        """Rest density of each phase (``ParticleKind`` order), kg m-3."""
+        self.seen_pressure = ti.field(context.real, max(len(position), 1))
+        """``p_w`` as the momentum sums see it at the wall particle's height, Pa."""
+        self.phase_volume = ti.field(context.real, (max(len(position), 1), 2))
+        """``1 / rho_w`` for a fluid particle of each phase, m3 kg-1."""
         self.cell_volumes = context.config.scheme.balanced_start
         """Wall particles carry the volume ``dp^2`` of their lattice cell: ``m_w = rho_w
         dp^2`` in the momentum sum, ``rho_i dp^2`` in the continuity sum (else
@@ -105,110 +118,133 @@ class DummyWalls(WallParticles):
 
     @ti.func
     def prepare_pass(self, live):
-        # Adami et al. (2012) eq. 27: p_w from the fluid particles within reach.
+        # Adami et al. (2012) eq. 27: p_w from the fluid particles within reach, and what
+        # the momentum sums read of w, once for all its pairs. A wall particle that no
+        # fluid particle listed has none within its support until the lists fall due:
+        # its p_w is 0, as the search would find, and no pair reads the rest.
         ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
         for w in range(self.particles.n * live):
-            x_w = self.particles.position[w]
-            numerator, denominator = 0.0, 0.0
-            radius = self.neighbourhood.search_radius()
-            first_row, last_row = self.neighbourhood.grid.rows_within(x_w, radius)
-            for row in range(first_row, last_row + 1):
-                first, end = self.neighbourhood.grid.slots_within(x_w, radius, row)
-                for f in range(first, end):
-                    r_wf = x_w - self.fluid.position[f]
-                    h = self.terms.pair_smoothing_length.of(
-                        self.smoothing_length, self.fluid.smoothing_length[f]
-                    )
-                    r2 = r_wf.dot(r_wf)
-                    if r2 < 4.0 * h * h:
-                        r = ti.sqrt(r2)
-                        num, den = dummy_pressure_weights(
-                            self.fluid.pressure[f],
-                            self.fluid.density[f],
-                            self.gravity,
-                            -r_wf.y,
-                            wendland_c2(r, h),
-                        )
-                        numerator += num
-                        denominator += den
             p_w = 0.0
-            if denominator > 0.0:
-                p_w = numerator / denominator
+            if self.reached[w] == self.listing[None]:
+                x_w = self.particles.position[w]
+                p_w = self._extrapolated_pressure(x_w)
+                self.seen_pressure[w] = self.terms.momentum_pressure.seen(p_w, x_w.y)
+                for k in ti.static(range(2)):
+                    rest = self.phase_rest_density[k]
+                    self.phase_volume[w, k] = 1.0 / self.terms.eos.density(p_w, rest)
             self.pressure[w] = p_w
 
     @ti.func
-    def add_force_in_row(self, i, row, radius, acc):
-        return acc + self._force_in_row(i, row, radius)
+    def _extrapolated_pressure(self, x_w):
+        # p_w of a wall particle at x_w (eq. 27), Pa: 0 with no fluid within reach.
+        numerator, denominator = 0.0, 0.0
+        radius = self.neighbourhood.search_radius()
+        first_row, last_row = self.neighbourhood.grid.rows_within(x_w, radius)
+        for row in range(first_row, last_row + 1):
+            first, end = self.neighbourhood.grid.slots_within(x_w, radius, row)
+            for f in range(first, end):
+                r_wf = x_w - self.fluid.position[f]
+                h = self.terms.pair_smoothing_length.of(
+                    self.smoothing_length, self.fluid.smoothing_length[f]
+                )
+                r2 = r_wf.dot(r_wf)
+                if r2 < 4.0 * h * h:
+                    r = ti.sqrt(r2)
+                    num, den = dummy_pressure_weights(
+                        self.fluid.pressure[f],
+                        self.fluid.density[f],
+                        self.gravity,
+                        -r_wf.y,
+                        wendland_c2(r, h),
+                    )
+                    numerator += num
+                    denominator += den
+        p_w = 0.0
+        if denominator > 0.0:
+            p_w = numerator / denominator
+        return p_w
 
     @ti.func
-    def _force_in_row(self, i, row, radius):
-        # Pressure (and, if set, viscous) force of the dummy walls of one grid row on i.
-        x_i, v_i, rho_i, p_i = (
-            self.fluid.position[i],
-            self.fluid.velocity[i],
-            self.fluid.density[i],
-            self.fluid.pressure[i],
-        )
+    def add_force(self, i, slot, acc):
+        # Pressure (and, if set, viscous) force of the listed dummy particles on i: the
+        # list in blocks of `lanes` entries, those past its end or beyond the support
+        # masked by a select, each lane's sum added up after the list
+        # (neighbour_grid.PAIR_LANES).
+        x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
         rest_i, h_i = self.fluid.rest_density[i], self.fluid.smoothing_length[i]
-        mass_w = rest_i * self.particle_spacing * self.particle_spacing
-        acc = ti.Vector([0.0, 0.0])
-        h = self.terms.pair_smoothing_length.of(h_i, self.smoothing_length)
-        first, end = self.grid.slots_within(x_i, radius, row)
-        for w in range(first, end):
-            r_iw = x_i - self.particles.position[w]
-            r2 = r_iw.dot(r_iw)
-            if r2 < 4.0 * h * h:
-                r = ti.sqrt(r2)
-                grad_w = wendland_c2_derivative(r, h) / r * r_iw
-                p_w = self.pressure[w]
-                rho_w = self.terms.eos.density(p_w, rest_i)
+        phase_i, volume_i, c_i = self.fluid.phase[i], 1.0 / rho_i, self.fluid.sound_speed[i]
+        seen_i = self.terms.momentum_pressure.seen(self.fluid.pressure[i], x_i.y)
+        cell = self.particle_spacing * self.particle_spacing
+        rest_cell_mass = rest_i * cell
+        inv_h = 1.0 / self.terms.pair_smoothing_length.of(h_i, self.smoothing_length)
+        lanes = ti.static(pair_lanes())
+        count = self.listed_count[slot]
+        acc_x, acc_y = ti.Vector.zero(self.real, lanes), ti.Vector.zero(self.real, lanes)
+        for block in range((count + lanes - 1) // lanes):
+            for lane in range(lanes):
+                k = block * lanes + lane
+                w = self.listed[slot, k]
+                r_iw = x_i - self.particles.position[w]
+                r = r_iw.norm()
+                inside = (r * inv_h < 2.0) & (k < count)
+                _, f = wendland_c2_pair(r, inv_h)
+                volume_w = self.phase_volume[w, phase_i]
+                mass_w = rest_cell_mass
                 if ti.static(self.cell_volumes):
-                    mass_w = rho_w * self.particle_spacing * self.particle_spacing
+                    mass_w = cell / volume_w
                 # a wall pushes but never pulls (choice): under a lid the pressure
                 # fluctuates about zero and a negative pair term would draw i in;
                 # it pushes at least as a pair at the floor pressure would
                 floor = 0.0
                 if ti.static(self.pressure_floor > 0.0):
                     floor = self.terms.pressure_form.pair(
-                        self.pressure_floor, 1.0 / rho_i, self.pressure_floor, 1.0 / rho_w
+                        self.pressure_floor, volume_i, self.pressure_floor, volume_w
                     )
                 term = ti.max(
                     self.terms.pressure_form.pair(
-                        self.terms.momentum_pressure.seen(p_i, x_i.y),
-                        1.0 / rho_i,
-                        self.terms.momentum_pressure.seen(p_w, x_i.y - r_iw.y),
-                        1.0 / rho_w,
+                        seen_i, volume_i, self.seen_pressure[w], volume_w
                     ),
                     floor,
                 )
                 if ti.static(self.terms.wall_viscosity):
-                    c_i = self.fluid.sound_speed[i]
                     term += self.terms.viscosity.pair(c_i, v_i, r_iw, r, rho_i)
-                acc -= mass_w * term * grad_w
-        return acc
+                pair = ti.select(inside, (mass_w * term * f) * r_iw, 0.0)
+                acc_x[lane] -= pair.x
+                acc_y[lane] -= pair.y
+        return acc + ti.Vector([acc_x.sum(), acc_y.sum()])
 
     @ti.func
-    def add_density_rate_in_row(self, i, row, radius, rate, concentration_gradient):
+    def add_density_rate(self, i, slot, rate, concentration_gradient):
         # Continuity with the walls at rest, sum_w m_w v_i . grad W_iw, and the walls'
-        # share of the concentration gradient, sum_w V_w grad W_iw.
+        # share of the concentration gradient, sum_w V_w grad W_iw (in lanes, as
+        # add_force).
         x_i, v_i = self.fluid.position[i], self.fluid.velocity[i]
         h_i = self.fluid.smoothing_length[i]
-        mass_w = self.fluid.rest_density[i] * self.particle_spacing * self.particle_spacing
+        cell = self.particle_spacing * self.particle_spacing
+        mass_w = self.fluid.rest_density[i] * cell
         if ti.static(self.cell_volumes):
-            mass_w = self.fluid.density[i] * self.particle_spacing * self.particle_spacing
-        wall_rate = 0.0
+            mass_w = self.fluid.density[i] * cell
+        inv_h = 1.0 / self.terms.pair_smoothing_length.of(h_i, self.smoothing_length)
+        lanes = ti.static(pair_lanes())
+        count = self.listed_count[slot]
+        grad_x, grad_y = ti.Vector.zero(self.real, lanes), ti.Vector.zero(self.real, lanes)
+        for block in range((count + lanes - 1) // lanes):
+            for lane in range(lanes):
+                k = block * lanes + lane
+                w = self.listed[slot, k]
+                r_iw = x_i - self.particles.position[w]
+                r = r_iw.norm()
+                inside = (r * inv_h < 2.0) & (k < count)
+                _, f = wendland_c2_pair(r, inv_h)
+                grad_w = ti.select(inside, f * r_iw, 0.0)
+                grad_x[lane] += grad_w.x
+                grad_y[lane] += grad_w.y
+        # sum_w m_w v_i . grad W_iw = m_w v_i . sum_w grad W_iw (one mass for all w)
+        grad_sum = ti.Vector([grad_x.sum(), grad_y.sum()])
+        wall_rate = density_rate(mass_w, v_i, grad_sum)
         grad_c = ti.Vector([0.0, 0.0])
-        h = self.terms.pair_smoothing_length.of(h_i, self.smoothing_length)
-        first, end = self.grid.slots_within(x_i, radius, row)
-        for w in range(first, end):
-            r_iw = x_i - self.particles.position[w]
-            r2 = r_iw.dot(r_iw)
-            if r2 < 4.0 * h * h:
-                r = ti.sqrt(r2)
-                grad_w = wendland_c2_derivative(r, h) / r * r_iw
-                wall_rate += density_rate(mass_w, v_i, grad_w)
-                if ti.static(self.terms.shifting.active):
-                    grad_c += self.particle_spacing * self.particle_spacing * grad_w
+        if ti.static(self.terms.shifting.active):
+            grad_c = cell * grad_sum
         return rate + wall_rate, concentration_gradient + grad_c
 
 

@@ -101,12 +101,12 @@ class RepulsiveWalls(WallParticles):
         self.load(state["boundary_position"].astype(float))
 
     @ti.func
-    def add_force_in_row(self, i, row, radius, acc):
+    def add_force(self, i, slot, acc):
         x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
         h_i, c_i = self.fluid.smoothing_length[i], self.fluid.sound_speed[i]
         total = acc
-        first, end = self.grid.slots_within(x_i, radius, row)
-        for b in range(first, end):
+        for k in range(self.listed_count[slot]):
+            b = self.listed[slot, k]
             r_ib = x_i - self.particles.position[b]
             r2 = r_ib.dot(r_ib)
             if r2 < 4.0 * h_i * h_i:
