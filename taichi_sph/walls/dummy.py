@@ -183,11 +183,7 @@ class DummyWalls(WallParticles):
         for block in range((count + lanes - 1) // lanes):
             for lane in range(lanes):
                 k = block * lanes + lane
-                w = self.listed[slot, k]
-                r_iw = x_i - self.particles.position[w]
-                r = r_iw.norm()
-                inside = (r * inv_h < 2.0) & (k < count)
-                _, f = wendland_c2_pair(r, inv_h)
+                w, r_iw, r, inside, f = self._listed_pair(slot, k, count, x_i, inv_h)
                 volume_w = self.phase_volume[w, phase_i]
                 mass_w = rest_cell_mass
                 if ti.static(self.cell_volumes):
@@ -214,6 +210,18 @@ class DummyWalls(WallParticles):
         return acc + ti.Vector([acc_x.sum(), acc_y.sum()])
 
     @ti.func
+    def _listed_pair(self, slot, k, count, x_i, inv_h):
+        # Entry k of slot's list of count (k may lie past its end, in the last block): the
+        # wall particle w, r_iw, |r_iw|, whether the pair counts (listed and within the
+        # support 2 h, inv_h = 1/h) and F, grad_i W_iw = F r_iw.
+        w = self.listed[slot, k]
+        r_iw = x_i - self.particles.position[w]
+        r = r_iw.norm()
+        inside = (r * inv_h < 2.0) & (k < count)
+        _, f = wendland_c2_pair(r, inv_h)
+        return w, r_iw, r, inside, f
+
+    @ti.func
     def add_density_rate(self, i, slot, rate, concentration_gradient):
         # Continuity with the walls at rest, sum_w m_w v_i . grad W_iw, and the walls'
         # share of the concentration gradient, sum_w V_w grad W_iw (in lanes, as
@@ -231,11 +239,7 @@ class DummyWalls(WallParticles):
         for block in range((count + lanes - 1) // lanes):
             for lane in range(lanes):
                 k = block * lanes + lane
-                w = self.listed[slot, k]
-                r_iw = x_i - self.particles.position[w]
-                r = r_iw.norm()
-                inside = (r * inv_h < 2.0) & (k < count)
-                _, f = wendland_c2_pair(r, inv_h)
+                _w, r_iw, _r, inside, f = self._listed_pair(slot, k, count, x_i, inv_h)
                 grad_w = ti.select(inside, f * r_iw, 0.0)
                 grad_x[lane] += grad_w.x
                 grad_y[lane] += grad_w.y
