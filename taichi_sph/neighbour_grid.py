@@ -469,7 +469,8 @@ class FluidNeighbourhood:
         """Sort the particles into their cells (reordering every carried field) and list
         every particle's neighbours within the widest support plus the skin; in the
         same loop, ``then.after_listing(i)`` for each particle ``i`` once its list is
-        built, after ``then.before_listing()`` (``@ti.func``: the solver's)."""
+        built, after ``then.before_listing()`` and before ``then.after_lists()``
+        (``@ti.func``: the solver's)."""
         radius = self.list_radius_for(self.widest_h[None])
         self._sort_and_list(int(self._sorted), radius, then)
         self._sorted = True
@@ -495,6 +496,7 @@ class FluidNeighbourhood:
         for i in range(self.fluid.n):
             self.lists.list_one(self.grid, listed, i)
             then.after_listing(i)
+        then.after_lists()
 
     def longest_list(self) -> int:
         """Entries of the longest list at the last build (beyond the room: cut short)."""

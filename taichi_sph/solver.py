@@ -47,6 +47,9 @@ from .walls import WallContext, build_walls
 NEAR_WALL_ROOM = 2.0
 """Slots for the wall lists of fluid particles near the walls, as a multiple of the fluid
 particles the cells marked near a wall hold at the rest spacing (at most one a particle)."""
+WALL_OWN_LISTS_SHORT = 2
+"""The mark a wall model's own lists leave when one runs out of room
+(:meth:`~taichi_sph.walls.base.WallParticles.list_fluid`)."""
 
 
 @ti.data_oriented
@@ -97,7 +100,8 @@ class Solver:
         passes skip the walls for the others."""
         self._slots_taken = ti.field(ti.i32, ())
         self._wall_lists_short = ti.field(ti.i32, ())
-        """1 if the last listing ran out of slots or of room in a wall list."""
+        """1 if the last listing ran out of slots or of room in a wall list,
+        :data:`WALL_OWN_LISTS_SHORT` if a wall model's own lists ran out of room."""
         self._wall_cells = ti.field(ti.i32, self.geometry.n_cells)
         """1 for a grid cell with some wall particle within :attr:`_wall_cell_reach`
         of a point in it (:meth:`_mark_wall_cells`)."""
@@ -155,11 +159,17 @@ class Solver:
 
     def _check_wall_lists(self) -> None:
         # SimulationError if the last listing ran out of room (one number read back).
-        if self._wall_lists_short[None]:
-            raise SimulationError(
+        short = self._wall_lists_short[None]
+        if short:
+            what = (
                 f"more fluid particles near the walls than the {self.wall_slots} slots of "
                 f"the wall lists, or more wall particles within reach of one than a list "
-                f"holds, {self._where()}: the particles have clustered against the walls",
+                f"holds"
+            )
+            if short == WALL_OWN_LISTS_SHORT:
+                what = "more fluid particles within reach of a wall particle than its list holds"
+            raise SimulationError(
+                f"{what}, {self._where()}: the particles have clustered against the walls",
                 "neighbours",
             )
 
@@ -169,8 +179,6 @@ class Solver:
         lists start afresh."""
         self._slots_taken[None] = 0
         self._wall_lists_short[None] = 0
-        for m in ti.static(range(len(self.walls))):
-            self.walls[m].start_listing()
 
     @ti.func
     def after_listing(self, i):
@@ -178,6 +186,14 @@ class Solver:
         its mark near walls, and its equation of state in the new order."""
         self.mark_near_walls(i)
         self.terms.update_particle(self.fluid, i)
+
+    @ti.func
+    def after_lists(self):
+        """What a re-sort does once every particle's lists are built: the wall models'
+        lists of the fluid particles near their own."""
+        reach = self.neighbourhood.list_reach()
+        for m in ti.static(range(len(self.walls))):
+            self.walls[m].list_fluid(reach, self._wall_lists_short, WALL_OWN_LISTS_SHORT)
 
     @ti.kernel
     def _mark_wall_cells(self):
@@ -204,6 +220,7 @@ class Solver:
         ti.loop_config(serialize=ti.static(runtime.serial_loops()))
         for i in range(self.n_fluid):
             self.mark_near_walls(i)
+        self.after_lists()
 
     @ti.func
     def mark_near_walls(self, i):

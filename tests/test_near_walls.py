@@ -2,9 +2,10 @@
 (``Solver.near_walls``): every particle with a wall particle within its support now is
 marked, through list rebuilds, with the gate in place and after its removal, for both
 wall models. (That the skip changes no bit is what the golden hashes check.) A marked
-particle's wall lists hold exactly the wall particles within reach; the dummy walls'
-pressure skips only wall particles no fluid particle listed; and a run whose walls'
-lists run out of room fails by name."""
+particle's wall lists hold exactly the wall particles within reach, and a dummy wall
+particle's list exactly the fluid particles within reach; the dummy walls' pressure
+skips only wall particles with no fluid particle listed; and a run whose lists run out
+of room fails by name."""
 
 import dataclasses
 
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 import taichi_sph.solver
+import taichi_sph.walls.dummy
 from taichi_sph.config import CaseConfig, SimulationConfig, scheme_preset
 from taichi_sph.smoothing_kernels import wendland_c2_np
 from taichi_sph.solver import SimulationError, Solver
@@ -107,6 +109,28 @@ def test_the_wall_lists_hold_every_wall_particle_within_reach(preset):
     assert checked > 0
 
 
+def test_the_dummy_walls_lists_hold_every_fluid_particle_within_reach():
+    # After some steps and re-sorts, each dummy wall particle's list holds, ascending (the
+    # grid walk's order, which its pressure sum keeps), the fluid particles within the
+    # list reach of where the fluid's lists were built; both sides of the reach a
+    # relative 1e-9 inside, as above.
+    solver = lock_exchange("improved")
+    solver.advance_to(80 * solver.time_step())
+    neighbourhood = solver.neighbourhood
+    reach = neighbourhood.list_radius + neighbourhood.skin
+    built_at = neighbourhood.lists.position.to_numpy()
+    (walls,) = [wall for wall in solver.walls if isinstance(wall, DummyWalls)]
+    listed, counts = walls.fluid_listed.to_numpy(), walls.fluid_count.to_numpy()
+    distance = np.linalg.norm(walls.positions()[:, None, :] - built_at[None, :, :], axis=-1)
+    for w in range(walls.n):
+        entries = listed[w, : counts[w]]
+        assert np.all(np.diff(entries) > 0)
+        surely_in = np.flatnonzero(distance[w] < reach * (1 - 1e-9))
+        maybe_in = np.flatnonzero(distance[w] < reach * (1 + 1e-9))
+        assert set(surely_in) <= set(entries) <= set(maybe_in)
+    assert 0 < np.count_nonzero(counts) < walls.n
+
+
 def test_dummy_wall_pressure_is_the_full_search_for_every_wall_particle():
     # The prepared pressure of every dummy wall particle, listed by some fluid particle
     # or not, is eq. 27 summed over all fluid particles within the pair support (in
@@ -140,4 +164,11 @@ def test_walls_lists_without_room_fail_by_name(monkeypatch):
     # the run stops with a SimulationError that says so (not with wrong sums).
     monkeypatch.setattr(taichi_sph.solver, "NEAR_WALL_ROOM", 0.01)
     with pytest.raises(SimulationError, match="slots of the wall lists"):
+        lock_exchange("improved", nx=60)
+
+
+def test_dummy_walls_fluid_lists_without_room_fail_by_name(monkeypatch):
+    # Room in each wall particle's list for a few of the fluid particles within reach.
+    monkeypatch.setattr(taichi_sph.walls.dummy, "FLUID_LIST_ROOM", 0.05)
+    with pytest.raises(SimulationError, match="fluid particles within reach of a wall"):
         lock_exchange("improved", nx=60)

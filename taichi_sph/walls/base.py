@@ -11,7 +11,9 @@ Each fluid particle near the walls has a list of each model's particles within r
 (:meth:`WallParticles.list_within`, built with the fluid's neighbour lists and kept as
 long as they are), which its pair sums loop over. The lists are kept in *slots*, one
 for each fluid particle that the walls may be within reach of, handed out as the lists
-are built.
+are built. A model whose own state is a sum over the fluid (the dummy walls' pressure)
+lists, the same way, the fluid particles within reach of each of its particles
+(:meth:`WallParticles.list_fluid`).
 """
 
 from __future__ import annotations
@@ -102,11 +104,6 @@ class WallParticles:
         self.particles = FixedParticles(len(position), context.real)
         self.grid = NeighbourGrid(context.geometry, len(position))
         self.load(position)
-        self.reached = ti.field(ti.i32, max(len(position), 1))
-        """The last listing that found each particle within reach of a fluid particle
-        (:attr:`listing`), or an earlier one."""
-        self.listing = ti.field(ti.i32, ())
-        """How many times the lists were built."""
         self._most = ti.field(ti.i32, ())
         self.list_room = 0
         """Entries a list has room for (:meth:`allocate_lists`)."""
@@ -163,17 +160,10 @@ class WallParticles:
                 ti.atomic_max(self._most[None], found)
 
     @ti.func
-    def start_listing(self):
-        """Open a new listing (serial code, before the lists are built)."""
-        self.listing[None] += 1
-
-    @ti.func
     def list_within(self, slot, x, reach):
-        """List in ``slot`` this model's particles within ``reach`` (m) of ``x``, marking
-        them reached; returns how many there are (more than :attr:`list_room`: the list
-        was cut short)."""
+        """List in ``slot`` this model's particles within ``reach`` (m) of ``x``; returns
+        how many there are (more than :attr:`list_room`: the list was cut short)."""
         found = 0
-        listing = self.listing[None]
         first_row, last_row = self.grid.rows_within(x, reach)
         for row in range(first_row, last_row + 1):
             first, end = self.grid.slots_within(x, reach, row)
@@ -182,12 +172,16 @@ class WallParticles:
                 # every candidate is written where the next entry goes (no branch on the
                 # test, as in NeighbourList.list_one)
                 self.listed[slot, ti.min(found, self.list_room)] = w
-                within = r.dot(r) < reach * reach
-                found += ti.cast(within, ti.i32)
-                if within:
-                    self.reached[w] = listing
+                found += ti.cast(r.dot(r) < reach * reach, ti.i32)
         self.listed_count[slot] = ti.min(found, self.list_room)
         return found
+
+    @ti.func
+    def list_fluid(self, reach, short, mark):
+        """After the fluid's lists (a parallel loop in the same kernel): list the fluid
+        particles within ``reach`` (m) of each of the model's particles where those
+        lists were built, and set ``short[None]`` to ``mark`` if one runs out of room;
+        nothing for a model whose sums need no such lists."""
 
     @staticmethod
     def layout(config: SimulationConfig, parameters: Parameters) -> WallLayout:

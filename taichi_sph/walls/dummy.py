@@ -17,8 +17,10 @@ at least as hard as a pair at ``wall_pressure_floor``.
 
 ``p_w``, the pressure the momentum sums see there and ``1/rho_w`` for each phase (the
 fluid particles' rest densities are their phases') are computed once a step for each
-wall particle some fluid particle listed, before the force pass; the pair sums over a
-fluid particle's list are branch-free, in blocks of ``neighbour_grid.PAIR_LANES``.
+wall particle with fluid particles within reach, before the force pass, over its own
+list of them (built with the fluid's lists, in the grid walk's order, so the sum is
+the walk's); the pair sums over a fluid particle's list are branch-free, in blocks of
+``neighbour_grid.PAIR_LANES``.
 """
 
 from __future__ import annotations
@@ -35,6 +37,11 @@ from ..parameters import SMOOTHING_LENGTH_HEADROOM, Parameters
 from ..runtime import serial_loops
 from ..smoothing_kernels import wendland_c2, wendland_c2_pair
 from .base import TankWalls, WallContext, WallLayout, WallParticles
+
+FLUID_LIST_ROOM = 1.0
+"""Room in a wall particle's list of fluid particles, as a multiple of the particles a
+uniform lattice puts in a disc of the widest list reach: the fluid lies on one side of
+a wall, so about twice what the lattice puts on that side."""
 
 
 @ti.func
@@ -107,6 +114,15 @@ class DummyWalls(WallParticles):
         """``p_w`` as the momentum sums see it at the wall particle's height, Pa."""
         self.phase_volume = ti.field(context.real, (max(len(position), 1), 2))
         """``1 / rho_w`` for a fluid particle of each phase, m3 kg-1."""
+        dp = self.particle_spacing
+        widest = context.neighbourhood.widest_list_reach / dp
+        self.fluid_room = math.ceil(FLUID_LIST_ROOM * math.pi * widest**2)
+        """Entries a wall particle's list of fluid particles has room for."""
+        self.fluid_listed = ti.field(ti.i32, (max(len(position), 1), self.fluid_room + 1))
+        """Wall particle ``w``'s fluid particles within reach where the fluid's lists were
+        built: ``fluid_listed[w, 0 .. fluid_count[w] - 1]``, ascending (the grid walk's
+        order), then a spare entry (:meth:`list_fluid`)."""
+        self.fluid_count = ti.field(ti.i32, max(len(position), 1))
         self.cell_volumes = context.config.scheme.balanced_start
         """Wall particles carry the volume ``dp^2`` of their lattice cell: ``m_w = rho_w
         dp^2`` in the momentum sum, ``rho_i dp^2`` in the continuity sum (else
@@ -117,17 +133,40 @@ class DummyWalls(WallParticles):
         return self.pressure.to_numpy()[: self.n]
 
     @ti.func
+    def list_fluid(self, reach, short, mark):
+        # Until the lists fall due a fluid particle stays within its drift of where the
+        # lists were built, and every support plus that drift is within the list radius
+        # (mark_near_walls in the solver): the fluid particles within reach of w there
+        # are all that can enter its support. Written as NeighbourList.list_one writes
+        # (every candidate where the next entry goes, no branch on the test).
+        ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
+        for w in range(self.particles.n):
+            x_w = self.particles.position[w]
+            found = 0
+            first_row, last_row = self.neighbourhood.grid.rows_within(x_w, reach)
+            for row in range(first_row, last_row + 1):
+                first, end = self.neighbourhood.grid.slots_within(x_w, reach, row)
+                for f in range(first, end):
+                    r = x_w - self.neighbourhood.lists.position[f]
+                    self.fluid_listed[w, ti.min(found, self.fluid_room)] = f
+                    found += ti.cast(r.dot(r) < reach * reach, ti.i32)
+            self.fluid_count[w] = ti.min(found, self.fluid_room)
+            if found > self.fluid_room:
+                short[None] = mark
+
+    @ti.func
     def prepare_pass(self, live):
         # Adami et al. (2012) eq. 27: p_w from the fluid particles within reach, and what
-        # the momentum sums read of w, once for all its pairs. A wall particle that no
-        # fluid particle listed has none within its support until the lists fall due:
-        # its p_w is 0, as the search would find, and no pair reads the rest.
+        # the momentum sums read of w, once for all its pairs. A wall particle with no
+        # fluid particle listed has none within its support until the lists fall due
+        # (and is in no fluid particle's list): its p_w is 0, as the search would find,
+        # and no pair reads the rest.
         ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
         for w in range(self.particles.n * live):
             p_w = 0.0
-            if self.reached[w] == self.listing[None]:
+            if self.fluid_count[w] > 0:
                 x_w = self.particles.position[w]
-                p_w = self._extrapolated_pressure(x_w)
+                p_w = self._extrapolated_pressure(w, x_w)
                 self.seen_pressure[w] = self.terms.momentum_pressure.seen(p_w, x_w.y)
                 for k in ti.static(range(2)):
                     rest = self.phase_rest_density[k]
@@ -135,30 +174,28 @@ class DummyWalls(WallParticles):
             self.pressure[w] = p_w
 
     @ti.func
-    def _extrapolated_pressure(self, x_w):
-        # p_w of a wall particle at x_w (eq. 27), Pa: 0 with no fluid within reach.
+    def _extrapolated_pressure(self, w, x_w):
+        # p_w of wall particle w at x_w (eq. 27) over its list, Pa: 0 with no fluid
+        # particle within the support.
         numerator, denominator = 0.0, 0.0
-        radius = self.neighbourhood.search_radius()
-        first_row, last_row = self.neighbourhood.grid.rows_within(x_w, radius)
-        for row in range(first_row, last_row + 1):
-            first, end = self.neighbourhood.grid.slots_within(x_w, radius, row)
-            for f in range(first, end):
-                r_wf = x_w - self.fluid.position[f]
-                h = self.terms.pair_smoothing_length.of(
-                    self.smoothing_length, self.fluid.smoothing_length[f]
+        for k in range(self.fluid_count[w]):
+            f = self.fluid_listed[w, k]
+            r_wf = x_w - self.fluid.position[f]
+            h = self.terms.pair_smoothing_length.of(
+                self.smoothing_length, self.fluid.smoothing_length[f]
+            )
+            r2 = r_wf.dot(r_wf)
+            if r2 < 4.0 * h * h:
+                r = ti.sqrt(r2)
+                num, den = dummy_pressure_weights(
+                    self.fluid.pressure[f],
+                    self.fluid.density[f],
+                    self.gravity,
+                    -r_wf.y,
+                    wendland_c2(r, h),
                 )
-                r2 = r_wf.dot(r_wf)
-                if r2 < 4.0 * h * h:
-                    r = ti.sqrt(r2)
-                    num, den = dummy_pressure_weights(
-                        self.fluid.pressure[f],
-                        self.fluid.density[f],
-                        self.gravity,
-                        -r_wf.y,
-                        wendland_c2(r, h),
-                    )
-                    numerator += num
-                    denominator += den
+                numerator += num
+                denominator += den
         p_w = 0.0
         if denominator > 0.0:
             p_w = numerator / denominator
