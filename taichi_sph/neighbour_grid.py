@@ -181,6 +181,24 @@ class NeighbourGrid:
         nx = self.geometry.nx
         return self.cell_start[row * nx + lo], self.cell_start[row * nx + hi + 1]
 
+    @ti.func
+    def list_near(self, position, x, reach, listed, entry_row, room):
+        """List in row ``entry_row`` of ``listed`` the particles of this grid (at
+        ``position``) within ``reach`` (m) of ``x``, ascending, in at most ``room``
+        entries and a spare one; returns how many there are (more than ``room``: the
+        list was cut short). Every candidate is written where the next entry goes and
+        only those within are counted: no branch on the test (as
+        :meth:`NeighbourList.list_one`)."""
+        found = 0
+        first_row, last_row = self.rows_within(x, reach)
+        for row in range(first_row, last_row + 1):
+            first, end = self.slots_within(x, reach, row)
+            for k in range(first, end):
+                r = x - position[k]
+                listed[entry_row, ti.min(found, room)] = k
+                found += ti.cast(r.dot(r) < reach * reach, ti.i32)
+        return found
+
     @ti.kernel
     def sort(self, position: ti.template(), n: ti.i32, moved: ti.i32):
         """Sort the first ``n`` particles by cell, and within a cell by index; fills

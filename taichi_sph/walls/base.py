@@ -163,16 +163,9 @@ class WallParticles:
     def list_within(self, slot, x, reach):
         """List in ``slot`` this model's particles within ``reach`` (m) of ``x``; returns
         how many there are (more than :attr:`list_room`: the list was cut short)."""
-        found = 0
-        first_row, last_row = self.grid.rows_within(x, reach)
-        for row in range(first_row, last_row + 1):
-            first, end = self.grid.slots_within(x, reach, row)
-            for w in range(first, end):
-                r = x - self.particles.position[w]
-                # every candidate is written where the next entry goes (no branch on the
-                # test, as in NeighbourList.list_one)
-                self.listed[slot, ti.min(found, self.list_room)] = w
-                found += ti.cast(r.dot(r) < reach * reach, ti.i32)
+        found = self.grid.list_near(
+            self.particles.position, x, reach, self.listed, slot, self.list_room
+        )
         self.listed_count[slot] = ti.min(found, self.list_room)
         return found
 

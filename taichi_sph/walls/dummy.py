@@ -137,19 +137,17 @@ class DummyWalls(WallParticles):
         # Until the lists fall due a fluid particle stays within its drift of where the
         # lists were built, and every support plus that drift is within the list radius
         # (mark_near_walls in the solver): the fluid particles within reach of w there
-        # are all that can enter its support. Written as NeighbourList.list_one writes
-        # (every candidate where the next entry goes, no branch on the test).
+        # are all that can enter its support.
         ti.loop_config(serialize=ti.static(serial_loops()), block_dim=PAIR_LOOP_BLOCK)
         for w in range(self.particles.n):
-            x_w = self.particles.position[w]
-            found = 0
-            first_row, last_row = self.neighbourhood.grid.rows_within(x_w, reach)
-            for row in range(first_row, last_row + 1):
-                first, end = self.neighbourhood.grid.slots_within(x_w, reach, row)
-                for f in range(first, end):
-                    r = x_w - self.neighbourhood.lists.position[f]
-                    self.fluid_listed[w, ti.min(found, self.fluid_room)] = f
-                    found += ti.cast(r.dot(r) < reach * reach, ti.i32)
+            found = self.neighbourhood.grid.list_near(
+                self.neighbourhood.lists.position,
+                self.particles.position[w],
+                reach,
+                self.fluid_listed,
+                w,
+                self.fluid_room,
+            )
             self.fluid_count[w] = ti.min(found, self.fluid_room)
             if found > self.fluid_room:
                 short[None] = mark
