@@ -409,18 +409,6 @@ class FluidNeighbourhood:
         """1 once :meth:`decide_sort` found that the lists must be rebuilt."""
 
     @ti.func
-    def support_radius(self):
-        """Every pair support ``2 h_ij`` (``h_ij`` at most the widest ``h``) plus a
-        round-off margin, m: the reach around a particle's current position."""
-        return 2.0 * (1.0 + SEARCH_MARGIN) * self.widest_h[None]
-
-    @ti.func
-    def search_radius(self):
-        """:meth:`support_radius` plus the farthest any particle moved since the sort, m:
-        the reach of a grid query for the fluid particles near a point."""
-        return self.support_radius() + self.grid.drift[None]
-
-    @ti.func
     def restart_widest(self):
         """Start a new maximum of the smoothing lengths, from ``h0``."""
         self.widest_h[None] = self.smoothing_length
