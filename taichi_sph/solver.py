@@ -15,8 +15,6 @@ The solver does no file I/O, printing or plotting: it exposes :meth:`Solver.step
 (:meth:`Solver.compute_forces`, ...) for tests of single operators.
 """
 
-from __future__ import annotations
-
 import math
 from collections.abc import Callable
 
@@ -98,6 +96,10 @@ class Solver:
         """The slot of the walls' lists of a particle that some wall particle may be within
         reach of until the lists fall due, else -1 (:meth:`mark_near_walls`); the pair
         passes skip the walls for the others."""
+        self._tensile_pair = ti.field(ti.i32, self.n_fluid)
+        """1 for a particle with a listed pair of ``R_i + R_j > 0`` in the force pass under
+        way (:meth:`_mark_tensile_pairs`), else 0: the others' sums leave the tensile
+        term out."""
         self._slots_taken = ti.field(ti.i32, ())
         self._wall_lists_short = ti.field(ti.i32, ())
         """1 if the last listing ran out of slots or of room in a wall list,
@@ -275,6 +277,15 @@ class Solver:
         """Accelerations (``fluid.acceleration``) of the current state (:meth:`force_pass`)."""
         self._forces()
 
+    def tensile_pair_marks(self) -> np.ndarray:
+        """The particles (in slot order) whose force sums the next force pass takes with
+        the tensile term, 1, and without it, 0 (:meth:`_mark_tensile_pairs`, from the
+        current pair factors); the marks are cleared again."""
+        self._mark_tensile_pairs_now()
+        marks = self._tensile_pair.to_numpy()
+        self._tensile_pair.fill(0)
+        return marks
+
     def compute_density_rate(self) -> None:
         """Density rates, XSPH sums and (with shifting) concentration gradients
         (:meth:`density_rate_pass`)."""
@@ -301,6 +312,10 @@ class Solver:
         self.force_pass(1)
 
     @ti.kernel
+    def _mark_tensile_pairs_now(self):
+        self._mark_tensile_pairs(1)
+
+    @ti.kernel
     def _density_rate_and_xsph(self):
         self.density_rate_pass(1)
 
@@ -311,58 +326,21 @@ class Solver:
         unless ``live`` is 1)."""
         for m in ti.static(range(len(self.walls))):
             self.walls[m].prepare_pass(live)
+        if ti.static(self.terms.tensile.active):
+            self._mark_tensile_pairs(live)
         ti.loop_config(serialize=ti.static(runtime.serial_loops()), block_dim=PAIR_LOOP_BLOCK)
         for i in range(self.n_fluid * live):
-            x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
-            p_i = self.terms.momentum_pressure.seen(self.fluid.pressure[i], x_i.y)
-            volume_i, tensile_i = self.fluid.specific_volume[i], self.fluid.tensile_stress[i]
-            h_i, c_i = self.fluid.smoothing_length[i], self.fluid.sound_speed[i]
-            acc = self.terms.momentum_pressure.body_acceleration(rho_i)
+            body = self.terms.momentum_pressure.body_acceleration(self.fluid.density[i])
             # the terms' shares kept apart for the energy budget (acc is summed as before)
-            body = acc
-            viscous_acc, tensile_acc = ti.Vector([0.0, 0.0]), ti.Vector([0.0, 0.0])
-            for k in range(self.neighbourhood.lists.count[i]):
-                j = self.neighbourhood.lists.neighbours[i, k]
-                r_ij = x_i - self.fluid.position[j]
-                inv_h = 1.0 / self.terms.pair_smoothing_length.of(
-                    h_i, self.fluid.smoothing_length[j]
-                )
-                r = r_ij.norm()
-                # every listed pair is computed, and one beyond the support (w = f = 0) or
-                # not finite is left out by a select, not a branch: a third of the listed
-                # pairs lie beyond, and once the flow has stirred the lattice a branch on it
-                # is mispredicted (docs/performance.md, version 0.8.0)
-                inside = r * inv_h < 2.0
-                w, f = wendland_c2_pair(r, inv_h)
-                v_ij = v_i - self.fluid.velocity[j]
-                pressure_term = self.terms.pressure_form.pair(
-                    p_i,
-                    volume_i,
-                    self.terms.momentum_pressure.seen(self.fluid.pressure[j], x_i.y - r_ij.y),
-                    self.fluid.specific_volume[j],
-                )
-                term = pressure_term
-                v_sig = self.terms.viscosity.signal_speed(
-                    c_i, self.fluid.sound_speed[j], v_ij, r_ij, r
-                )
-                viscous_term = self.terms.viscosity.pair(
-                    v_sig, v_ij, r_ij, r, 0.5 * (rho_i + self.fluid.density[j])
-                )
-                term += viscous_term
-                if ti.static(self.budget):
-                    viscous_acc -= ti.select(
-                        inside, (self.fluid.budget_mass[j] * viscous_term * f) * r_ij, 0.0
-                    )
-                if ti.static(self.terms.tensile.active):
-                    tensile_j = self.fluid.tensile_stress[j]
-                    if tensile_i + tensile_j > 0.0:
-                        tensile_term = self.terms.tensile.pair(tensile_i, tensile_j, w, inv_h)
-                        term += tensile_term
-                        if ti.static(self.budget):
-                            tensile_acc -= ti.select(
-                                inside, (self.fluid.budget_mass[j] * tensile_term * f) * r_ij, 0.0
-                            )
-                acc -= ti.select(inside, (self.fluid.mass[j] * term * f) * r_ij, 0.0)
+            acc, viscous_acc, tensile_acc = body, ti.Vector([0.0, 0.0]), ti.Vector([0.0, 0.0])
+            if ti.static(self.terms.tensile.active):
+                if self._tensile_pair[i]:
+                    acc, viscous_acc, tensile_acc = self._fluid_force(i, body, True)
+                    self._tensile_pair[i] = 0
+                else:
+                    acc, viscous_acc, tensile_acc = self._fluid_force(i, body, False)
+            else:
+                acc, viscous_acc, tensile_acc = self._fluid_force(i, body, False)
             fluid_acc = acc
             slot = self._wall_slot[i]
             if slot >= 0:
@@ -374,6 +352,75 @@ class Solver:
                 self.fluid.term_acceleration[i] = ti.Matrix.rows(
                     [pressure_acc, viscous_acc, tensile_acc, acc - fluid_acc]
                 )
+
+    @ti.func
+    def _mark_tensile_pairs(self, live):
+        # Mark the particles with a listed pair of R_i + R_j > 0 for this force pass. R is
+        # never negative, so those are the particles with R > 0 and their listed
+        # neighbours (the lists are symmetric). Each mark is written 1 by whoever writes
+        # it, and cleared by the force pass that reads it.
+        ti.loop_config(serialize=ti.static(runtime.serial_loops()))
+        for j in range(self.n_fluid * live):
+            if self.fluid.tensile_stress[j] > 0.0:
+                self._tensile_pair[j] = 1
+                for k in range(self.neighbourhood.lists.count[j]):
+                    self._tensile_pair[self.neighbourhood.lists.neighbours[j, k]] = 1
+
+    @ti.func
+    def _fluid_force(self, i, body, tensile: ti.template()):
+        # The momentum equation over i's listed fluid neighbours, from the body
+        # acceleration `body` (SCHEME.md "momentum", "artificial viscosity" and, if
+        # `tensile`, the tensile correction); returns the acceleration and, for the
+        # energy budget, its viscous and tensile shares (m s-2).
+        x_i, v_i, rho_i = self.fluid.position[i], self.fluid.velocity[i], self.fluid.density[i]
+        p_i = self.terms.momentum_pressure.seen(self.fluid.pressure[i], x_i.y)
+        volume_i, tensile_i = self.fluid.specific_volume[i], self.fluid.tensile_stress[i]
+        h_i, c_i = self.fluid.smoothing_length[i], self.fluid.sound_speed[i]
+        acc = body
+        viscous_acc, tensile_acc = ti.Vector([0.0, 0.0]), ti.Vector([0.0, 0.0])
+        for k in range(self.neighbourhood.lists.count[i]):
+            j = self.neighbourhood.lists.neighbours[i, k]
+            r_ij = x_i - self.fluid.position[j]
+            inv_h = 1.0 / self.terms.pair_smoothing_length.of(h_i, self.fluid.smoothing_length[j])
+            r = r_ij.norm()
+            # every listed pair is computed, and one beyond the support (w = f = 0) or
+            # not finite is left out by a select, not a branch: a third of the listed
+            # pairs lie beyond, and once the flow has stirred the lattice a branch on it
+            # is mispredicted (docs/performance.md, version 0.8.0)
+            inside = r * inv_h < 2.0
+            w, f = wendland_c2_pair(r, inv_h)
+            if ti.static(not tensile):
+                # F whole, so that fast math groups the momentum sum the same way with and
+                # without the budget's viscous share, which reads F too (version 0.8.8)
+                f = ti.select(inside, f, 0.0)
+            v_ij = v_i - self.fluid.velocity[j]
+            pressure_term = self.terms.pressure_form.pair(
+                p_i,
+                volume_i,
+                self.terms.momentum_pressure.seen(self.fluid.pressure[j], x_i.y - r_ij.y),
+                self.fluid.specific_volume[j],
+            )
+            term = pressure_term
+            v_sig = self.terms.viscosity.signal_speed(c_i, self.fluid.sound_speed[j], v_ij, r_ij, r)
+            viscous_term = self.terms.viscosity.pair(
+                v_sig, v_ij, r_ij, r, 0.5 * (rho_i + self.fluid.density[j])
+            )
+            term += viscous_term
+            if ti.static(self.budget):
+                viscous_acc -= ti.select(
+                    inside, (self.fluid.budget_mass[j] * viscous_term * f) * r_ij, 0.0
+                )
+            if ti.static(tensile):
+                tensile_j = self.fluid.tensile_stress[j]
+                if tensile_i + tensile_j > 0.0:
+                    tensile_term = self.terms.tensile.pair(tensile_i, tensile_j, w, inv_h)
+                    term += tensile_term
+                    if ti.static(self.budget):
+                        tensile_acc -= ti.select(
+                            inside, (self.fluid.budget_mass[j] * tensile_term * f) * r_ij, 0.0
+                        )
+            acc -= ti.select(inside, (self.fluid.mass[j] * term * f) * r_ij, 0.0)
+        return acc, viscous_acc, tensile_acc
 
     @ti.func
     def density_rate_pass(self, live):
