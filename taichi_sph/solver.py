@@ -321,9 +321,9 @@ class Solver:
 
     @ti.func
     def force_pass(self, live):
-        """The walls' prepared state, then the momentum equation: pressure, artificial
-        viscosity, tensile term, walls, gravity (parallel loops; over no particle
-        unless ``live`` is 1)."""
+        """The walls' prepared state and the tensile marks, then the momentum equation:
+        pressure, artificial viscosity, tensile term (for the marked particles), walls,
+        gravity (parallel loops; over no particle unless ``live`` is 1)."""
         for m in ti.static(range(len(self.walls))):
             self.walls[m].prepare_pass(live)
         if ti.static(self.terms.tensile.active):
@@ -391,7 +391,8 @@ class Solver:
             w, f = wendland_c2_pair(r, inv_h)
             if ti.static(not tensile):
                 # F whole, so that fast math groups the momentum sum the same way with and
-                # without the budget's viscous share, which reads F too (version 0.8.8)
+                # without the budget's viscous share, which reads F too
+                # (docs/performance.md, version 0.8.8)
                 f = ti.select(inside, f, 0.0)
             v_ij = v_i - self.fluid.velocity[j]
             pressure_term = self.terms.pressure_form.pair(
