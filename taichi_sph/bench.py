@@ -86,6 +86,9 @@ class BenchResult:
     precision: str
     threads: int
     """CPU threads the run's loops used (0 on a GPU)."""
+    pinned_cores: list[int] = field(default_factory=list)
+    """The core each CPU worker thread was held to (``runtime.pinned_cores``; empty: not
+    pinned, or before 0.8.9, not recorded)."""
     neighbour_layout: str = "rows"
     """How the neighbour lists lie in memory (``runtime.neighbour_layout``)."""
     window_sizing: str = "unrecorded"
@@ -191,6 +194,7 @@ class _Bench:
         runtime.reset()
         self.solver, self.warm = build_and_step()
         self.threads = runtime.threads_in_use()
+        self.pinned = list(runtime.pinned_cores())
         self.layout = runtime.neighbour_layout(runtime_config)
         for _ in range(warmup):
             self.solver.step()
@@ -268,6 +272,7 @@ class _Bench:
             arch=self.runtime_config.arch,
             precision=self.runtime_config.precision,
             threads=self.threads,
+            pinned_cores=self.pinned,
             neighbour_layout=self.layout,
             energy_budget=self.solver.budget,
             repeats=rates,
@@ -387,8 +392,8 @@ HEADER = (
     f"{'Mparticle-steps/s (min-max)':>28} {'spread':>6} {'cpu+-':>6} {'busy':>4} "
     f"{'s/step':>8} {'wall s/sim s':>12} "
     f"{'x paper':>8} "
-    f"{'compile s':>10} {'peak MB':>8} {'arch':>5} {'prec':>4} {'thr':>3} {'lists':>7} "
-    f"{'budget':>6}"
+    f"{'compile s':>10} {'peak MB':>8} {'arch':>5} {'prec':>4} {'thr':>3} {'pin':>3} "
+    f"{'lists':>7} {'budget':>6}"
 )
 
 
@@ -411,6 +416,7 @@ def format_row(r: BenchResult, reference: BenchResult | None = None) -> str:
         f"{r.wall_seconds_per_simulated_second:>12.1f} "
         f"{r.speedup_vs_paper:>8.1f} {r.compile_seconds_warm:>10.1f} "
         f"{r.peak_memory_bytes / 2**20:>8.0f} {r.arch:>5} {r.precision:>4} {r.threads:>3} "
+        f"{'yes' if r.pinned_cores else 'no':>3} "
         f"{r.neighbour_layout:>7} {_on_off(r.energy_budget):>6}"
     )
     if reference is not None:

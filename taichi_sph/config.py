@@ -168,6 +168,11 @@ class RuntimeConfig:
         ``"columns"`` (the k-th entries of consecutive particles contiguous, so that a
         GPU warp's reads coalesce) or ``"auto"`` (default: rows on the CPU, columns on a
         GPU; ``runtime.neighbour_layout``).
+    pin_threads:
+        Hold each of Taichi's CPU worker threads to a core of its own (Linux; default
+        true). Unpinned, Linux often woke two workers on one core and left the other
+        idle, and a parallel loop ran on one thread (``thread_pinning``). Results are
+        the same either way.
     """
 
     arch: str = "cpu"
@@ -175,6 +180,7 @@ class RuntimeConfig:
     threads: int | None = None
     offline_cache: bool = True
     neighbour_layout: str = "auto"
+    pin_threads: bool = True
 
     def __post_init__(self) -> None:
         _require(self.arch in ARCHES, f"arch must be one of {', '.join(ARCHES)}, got {self.arch!r}")

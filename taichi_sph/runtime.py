@@ -12,7 +12,7 @@ from pathlib import Path
 import taichi as ti
 from taichi.lang.ast import ast_transformer_utils
 
-from . import kernel_cache
+from . import kernel_cache, thread_pinning
 from .config import RuntimeConfig
 from .errors import ArchUnavailable
 
@@ -22,6 +22,8 @@ _active_pool_gb = 0.0
 """The CUDA memory pool of the running Taichi, GB (0 elsewhere)."""
 _cache_folder: Path | None = None
 """The running Taichi's kernel cache folder (:func:`kernel_cache.cache_folder`)."""
+_pinned: tuple[int, ...] = ()
+"""The core each of the running Taichi's CPU workers is held to (empty: not pinned)."""
 
 PARTICLES_PER_THREAD = 2000
 """Fluid particles per CPU thread when a run asks for none (``RuntimeConfig.threads``
@@ -166,7 +168,7 @@ def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     Restarting frees every field allocated before, so callers build their
     solver after this call.
     """
-    global _active, _active_pool_gb
+    global _active, _active_pool_gb, _pinned
     if runtime.threads is None and runtime.arch == "cpu" and fluid_particles is not None:
         runtime = dataclasses.replace(runtime, threads=default_threads(fluid_particles, cores()))
     pool = device_memory_gb(fluid_particles) if runtime.arch == "cuda" else 0.0
@@ -199,11 +201,16 @@ def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     quiet = (
         contextlib.nullcontext() if _banner_asked() else contextlib.redirect_stdout(io.StringIO())
     )
+    started_before = thread_pinning.thread_ids()
     with quiet:
         ti.init(**options)  # prints "[Taichi] Starting on arch=..."
+    _pinned = ()
     if runtime.arch != "cpu" and ti.lang.impl.current_cfg().arch == ti.cpu:
         _active, _active_pool_gb = None, 0.0
         raise ArchUnavailable(f"arch {runtime.arch!r} is not available on this machine")
+    if runtime.arch == "cpu" and runtime.pin_threads:
+        workers = ti.lang.impl.current_cfg().cpu_max_num_threads
+        _pinned = thread_pinning.pin_pool(started_before, workers)
     _active, _active_pool_gb = runtime, pool
 
 
@@ -224,11 +231,11 @@ def _release_stale_cache_lock() -> None:
 def reset() -> None:
     """Stop the Taichi runtime, freeing every field (Taichi frees a field only so); the
     next :func:`init` starts it afresh, its kernels from the offline cache."""
-    global _active, _active_pool_gb
+    global _active, _active_pool_gb, _pinned
     if _active is not None:
         _release_stale_cache_lock()
         ti.reset()
-        _active, _active_pool_gb = None, 0.0
+        _active, _active_pool_gb, _pinned = None, 0.0, ()
 
 
 def threads_in_use() -> int:
@@ -238,6 +245,13 @@ def threads_in_use() -> int:
     if _active is None or _active.arch != "cpu":
         return 0
     return int(ti.lang.impl.current_cfg().cpu_max_num_threads)
+
+
+def pinned_cores() -> tuple[int, ...]:
+    """The core each CPU worker thread of the running Taichi is held to, in the pool's
+    order (empty: not pinned, one thread, a GPU, or before :func:`init`;
+    ``RuntimeConfig.pin_threads``)."""
+    return _pinned if _active is not None else ()
 
 
 def active() -> RuntimeConfig | None:

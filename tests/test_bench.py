@@ -29,6 +29,7 @@ KEYS = {
     "arch",
     "precision",
     "threads",
+    "pinned_cores",
     "neighbour_layout",
     "window_sizing",
     "alternated",
@@ -57,6 +58,7 @@ def test_bench_tiny_json_and_compare(tmp_path, capsys):
     for row in rows:
         assert set(row) == KEYS
         assert row["nx"] == 40 and row["steps"] == 3 and row["threads"] == 1
+        assert row["pinned_cores"] == []  # one thread: no pool to pin
         assert row["window_sizing"] == "steps"
         assert row["alternated"] == ["paper", "improved"]
         assert row["neighbour_layout"] == "rows"  # auto, on the CPU

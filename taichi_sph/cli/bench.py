@@ -126,6 +126,7 @@ def command(args: argparse.Namespace) -> int:
         precision=args.precision,
         threads=args.threads,
         neighbour_layout=args.neighbour_layout,
+        pin_threads=args.pin_threads,
     )
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps must be >= 1, got {args.steps}")

@@ -46,8 +46,8 @@ class Parser(argparse.ArgumentParser):
 
 
 def add_runtime_options(parser: argparse.ArgumentParser) -> None:
-    """``--arch``, ``--precision``, ``--threads`` and ``--neighbour-layout``, defaults from
-    :class:`RuntimeConfig`."""
+    """``--arch``, ``--precision``, ``--threads``, ``--neighbour-layout`` and
+    ``--no-pin-threads``, defaults from :class:`RuntimeConfig`."""
     defaults = RuntimeConfig()
     parser.add_argument("--arch", choices=ARCHES, default=defaults.arch)
     parser.add_argument("--precision", choices=PRECISIONS, default=defaults.precision)
@@ -63,6 +63,14 @@ def add_runtime_options(parser: argparse.ArgumentParser) -> None:
         default=defaults.neighbour_layout,
         help="the neighbour lists in memory: the same lists, results the same to round-off "
         "(default auto: rows on the CPU, columns on a GPU)",
+    )
+    parser.add_argument(
+        "--no-pin-threads",
+        dest="pin_threads",
+        action="store_false",
+        default=defaults.pin_threads,
+        help="leave Taichi's CPU worker threads free to share a core (default: each held "
+        "to a core of its own, on Linux; the same results)",
     )
 
 

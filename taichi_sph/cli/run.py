@@ -187,6 +187,7 @@ def config_from_args(args: argparse.Namespace) -> SimulationConfig:
             "precision": args.precision,
             "threads": args.threads,
             "neighbour_layout": args.neighbour_layout,
+            "pin_threads": args.pin_threads,
         },
         "output": {
             "t_star_end": args.t_star_end,
