@@ -170,9 +170,9 @@ class RuntimeConfig:
         GPU; ``runtime.neighbour_layout``).
     pin_threads:
         Hold each of Taichi's CPU worker threads to a core of its own (Linux; default
-        true). Unpinned, Linux often woke two workers on one core and left the other
-        idle, and a parallel loop ran on one thread (``thread_pinning``). Results are
-        the same either way.
+        true), when there are as many threads as cores or more. Unpinned, Linux often
+        woke two workers on one core and left the other idle, and a parallel loop ran
+        on one thread (``thread_pinning``). Results are the same either way.
     """
 
     arch: str = "cpu"

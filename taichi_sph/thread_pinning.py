@@ -8,6 +8,7 @@ there behind the first, which took every block of the loop, while the other core
 Such a loop ran on one thread, and a run's windows fell into a fast and a slow mode
 (docs/performance.md, "Version 0.8.9"). Held to a core each, the workers run side by
 side. Results do not change: every loop gives the same bits on any thread and order.
+A pool with fewer workers than the process has cores is left free (:func:`pin_pool`).
 
 Taichi 1.7 starts its compile threads and then its pool (``cpu_max_num_threads``
 workers, which wait together on one condition variable) in ``ti.init``; the pool is
@@ -83,7 +84,15 @@ def pin(workers: list[int], cores: list[int]) -> tuple[int, ...]:
 def pin_pool(started_before: Collection[int], count: int) -> tuple[int, ...]:
     """Find Taichi's pool of ``count`` workers started since ``started_before`` and hold
     each to one of this process's cores, in turn; returns their cores (() if not pinned).
+
+    Only a pool with a worker for every core this process may use is pinned: with fewer
+    (a study's several runs at a time on a larger machine, each a share of the cores),
+    every process would hold its workers to the same first cores and leave the others
+    idle.
     """
-    if count < 2 or not hasattr(os, "sched_getaffinity"):
+    if not hasattr(os, "sched_getaffinity"):
         return ()
-    return pin(pool_workers(started_before, count), sorted(os.sched_getaffinity(0)))
+    cores = sorted(os.sched_getaffinity(0))
+    if count < max(2, len(cores)):
+        return ()
+    return pin(pool_workers(started_before, count), cores)

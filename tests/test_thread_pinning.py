@@ -70,6 +70,21 @@ def test_threads_that_do_not_wait_together_are_not_taken_for_the_pool(monkeypatc
         _release(threads, locks)
 
 
+def test_a_pool_with_fewer_workers_than_cores_is_left_free(monkeypatch):
+    # several runs at a time, each with a share of the cores, would all hold their
+    # workers to the same first cores
+    cores = sorted(os.sched_getaffinity(0))
+    monkeypatch.setattr(thread_pinning.os, "sched_getaffinity", lambda _: {*cores, max(cores) + 1})
+    before = thread_pinning.thread_ids()
+    locks = [threading.Lock()]
+    threads = _blocked_threads(len(cores), locks)
+    try:
+        assert len(thread_pinning.pool_workers(before, len(cores))) == len(cores)
+        assert thread_pinning.pin_pool(before, len(cores)) == ()
+    finally:
+        _release(threads, locks)
+
+
 def _affinities() -> list[set[int]]:
     """The cores each thread of this process but the calling one may run on (threads
     that end while they are read are left out)."""
