@@ -25,8 +25,9 @@ from collections.abc import Collection
 from pathlib import Path
 
 TASKS = Path("/proc/self/task")
-SETTLE_SECONDS = 2.0
-"""Longest wait for new worker threads to reach their first wait, s."""
+SETTLE_SECONDS = 1.0
+"""Longest wait for new worker threads to reach their first wait, s (they take
+microseconds)."""
 
 
 def thread_ids() -> set[int]:
@@ -38,12 +39,9 @@ def thread_ids() -> set[int]:
 
 
 def _waiting_on(thread: int) -> tuple[str, str] | None:
-    """The system call a thread is blocked in and its first argument, or None if it is
-    running or cannot be read."""
-    try:
-        fields = (TASKS / str(thread) / "syscall").read_text().split()
-    except OSError:
-        return None
+    """The system call a thread is blocked in and its first argument, or None while it
+    runs; ``OSError`` where that cannot be read."""
+    fields = (TASKS / str(thread) / "syscall").read_text().split()
     if len(fields) < 2 or not fields[0].isdigit():
         return None
     return fields[0], fields[1]
@@ -59,7 +57,10 @@ def pool_workers(started_before: Collection[int], count: int) -> list[int]:
     workers = new[-count:]
     deadline = time.monotonic() + SETTLE_SECONDS
     while True:
-        waits = {_waiting_on(thread) for thread in workers}
+        try:
+            waits = {_waiting_on(thread) for thread in workers}
+        except OSError:  # a thread ended, or this system does not say
+            return []
         if len(waits) == 1 and None not in waits:
             return workers
         if time.monotonic() > deadline:

@@ -150,3 +150,22 @@ def test_taichis_two_workers_each_get_a_core_and_unpinned_stay_free():
         assert all(cores_of == set(cores) for cores_of in _affinities())
     finally:
         runtime.reset()
+
+
+def test_where_the_threads_waits_cannot_be_read_nothing_is_pinned_at_once(monkeypatch):
+    calls = []
+
+    def unreadable(thread: int):
+        calls.append(thread)
+        raise PermissionError(f"/proc/self/task/{thread}/syscall")
+
+    monkeypatch.setattr(thread_pinning, "_waiting_on", unreadable)
+    before = thread_pinning.thread_ids()
+    locks = [threading.Lock()]
+    cores = len(os.sched_getaffinity(0))
+    threads = _blocked_threads(cores, locks)
+    try:
+        assert thread_pinning.pin_pool(before, cores) == ()
+        assert len(calls) == 1  # given up at the first unreadable thread, not polled
+    finally:
+        _release(threads, locks)
