@@ -172,7 +172,9 @@ class RuntimeConfig:
         Hold each of Taichi's CPU worker threads to a core of its own (Linux; default
         true), when there are as many threads as cores or more. Unpinned, Linux often
         woke two workers on one core and left the other idle, and a parallel loop ran
-        on one thread (``thread_pinning``). Results are the same either way.
+        on one thread (``thread_pinning``). Where several multi-thread runs share the
+        cores at once, pinned pools wait on each other: leave them free there
+        (``runtime.PIN_THREADS_ENV``). Results are the same either way.
     """
 
     arch: str = "cpu"

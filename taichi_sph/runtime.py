@@ -25,6 +25,14 @@ _cache_folder: Path | None = None
 _pinned: tuple[int, ...] = ()
 """The core each of the running Taichi's CPU workers is held to (empty: not pinned)."""
 
+PIN_THREADS_ENV = "TAICHI_SPH_PIN_THREADS"
+"""Environment variable that, set to ``0`` (or ``false``, ``no``, ``off``), leaves every
+run's worker threads unpinned whatever its ``RuntimeConfig.pin_threads``: for a machine
+whose cores several multi-thread runs share at once (the test suite's two pytest-xdist
+processes), where pinned pools wait on each other (two 300 x 30 runs side by side on 2
+cores: 6.8-7.9 ms a step pinned, 4.9-7.4 unpinned; docs/performance.md, "Version
+0.8.9")."""
+
 PARTICLES_PER_THREAD = 2000
 """Fluid particles per CPU thread when a run asks for none (``RuntimeConfig.threads``
 ``None``): each parallel loop costs a fixed 40-90 us to hand out and wait for, so a
@@ -208,10 +216,15 @@ def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     if runtime.arch != "cpu" and ti.lang.impl.current_cfg().arch == ti.cpu:
         _active, _active_pool_gb = None, 0.0
         raise ArchUnavailable(f"arch {runtime.arch!r} is not available on this machine")
-    if runtime.arch == "cpu" and runtime.pin_threads:
+    if runtime.arch == "cpu" and runtime.pin_threads and _pinning_allowed():
         workers = ti.lang.impl.current_cfg().cpu_max_num_threads
         _pinned = thread_pinning.pin_pool(started_before, workers)
     _active, _active_pool_gb = runtime, pool
+
+
+def _pinning_allowed() -> bool:
+    """Whether :data:`PIN_THREADS_ENV` lets runs pin their worker threads."""
+    return os.environ.get(PIN_THREADS_ENV, "").strip().lower() not in ("0", "false", "no", "off")
 
 
 def _watch_cache_lock(folder: Path) -> None:

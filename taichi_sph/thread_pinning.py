@@ -1,14 +1,15 @@
 """Taichi's CPU worker threads, each held to a core of its own (Linux).
 
 Taichi runs a parallel loop on the CPU by waking its pool of worker threads from the
-thread that launched the kernel, which then sleeps until they are done. On the
-project's 2-core VMs Linux often woke both workers on the one core that was idle at
-that moment, the launching thread still running on the other: the second worker waited
-there behind the first, which took every block of the loop, while the other core idled.
-Such a loop ran on one thread, and a run's windows fell into a fast and a slow mode
-(docs/performance.md, "Version 0.8.9"). Held to a core each, the workers run side by
-side. Results do not change: every loop gives the same bits on any thread and order.
-A pool with fewer workers than the process has cores is left free (:func:`pin_pool`).
+thread that launched the kernel, which then sleeps until they are done. On one of the
+project's 2-core VMs (a Zen 2 EPYC) Linux often woke both workers on the one core that
+was idle at that moment, the launching thread still running on the other: the second
+worker waited there behind the first, which took every block of the loop, while the
+other core idled. Such a loop ran on one thread, and a run's windows fell into a fast
+and a slow mode (docs/performance.md, "Version 0.8.9"). Held to a core each, the
+workers run side by side. Results do not change: every loop gives the same bits on any
+thread and order. A pool with fewer workers than the process has cores is left free
+(:func:`pin_pool`).
 
 Taichi 1.7 starts its compile threads and then its pool (``cpu_max_num_threads``
 workers, which wait together on one condition variable) in ``ti.init``; the pool is

@@ -1,5 +1,7 @@
 """Fixtures shared by the tests (the small cases themselves are in ``helpers.py``)."""
 
+import os
+
 import pytest
 import xarray as xr
 
@@ -8,6 +10,11 @@ from taichi_sph.config import RuntimeConfig
 from taichi_sph.simulation import run
 
 from .helpers import TINY, TINY_STEPS
+
+# The suite runs two processes on the cores at once (pytest-xdist), each with runs of two
+# threads: pinned pools would wait on each other there (runtime.PIN_THREADS_ENV; the
+# suite took 13 min 53 s pinned against 10 min 41 s). tests/test_thread_pinning.py pins.
+os.environ.setdefault(runtime.PIN_THREADS_ENV, "0")
 
 
 @pytest.fixture

@@ -133,7 +133,8 @@ def _parallel_work() -> None:
     ti.sync()
 
 
-def test_taichis_two_workers_each_get_a_core_and_unpinned_stay_free():
+def test_taichis_two_workers_each_get_a_core_and_unpinned_stay_free(monkeypatch):
+    monkeypatch.setenv(runtime.PIN_THREADS_ENV, "1")  # the suite leaves runs unpinned
     cores = sorted(os.sched_getaffinity(0))
     try:
         runtime.init(RuntimeConfig(threads=2))
@@ -169,3 +170,13 @@ def test_where_the_threads_waits_cannot_be_read_nothing_is_pinned_at_once(monkey
         assert len(calls) == 1  # given up at the first unreadable thread, not polled
     finally:
         _release(threads, locks)
+
+
+def test_the_environment_can_leave_every_run_unpinned(monkeypatch):
+    monkeypatch.setenv(runtime.PIN_THREADS_ENV, "off")
+    try:
+        runtime.init(RuntimeConfig(threads=len(os.sched_getaffinity(0))))
+        assert runtime.pinned_cores() == ()
+        assert all(len(cores_of) > 1 for cores_of in _affinities())
+    finally:
+        runtime.reset()
