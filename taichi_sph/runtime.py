@@ -30,7 +30,7 @@ PIN_THREADS_ENV = "TAICHI_SPH_PIN_THREADS"
 run's worker threads unpinned whatever its ``RuntimeConfig.pin_threads``: for a machine
 whose cores several multi-thread runs share at once (the test suite's two pytest-xdist
 processes), where pinned pools wait on each other (two 300 x 30 runs side by side on 2
-cores: 6.8-7.9 ms a step pinned, 4.9-7.4 unpinned; docs/performance.md, "Version
+cores: a median of 7.4 ms a step pinned, 6.1 unpinned; docs/performance.md, "Version
 0.8.9")."""
 
 PARTICLES_PER_THREAD = 2000
