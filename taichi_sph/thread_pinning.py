@@ -71,7 +71,7 @@ def pool_workers(started_before: Collection[int], count: int) -> list[int]:
 
 def pin(workers: list[int], cores: list[int]) -> tuple[int, ...]:
     """Hold worker ``k`` to ``cores[k % len(cores)]``; returns each worker's core, or ()
-    if the system refused."""
+    if the system refused (a worker pinned before the refusal stays so)."""
     if not workers or not cores or not hasattr(os, "sched_setaffinity"):
         return ()
     chosen = tuple(cores[k % len(cores)] for k in range(len(workers)))
