@@ -12,8 +12,9 @@ from taichi_sph.simulation import run
 from .helpers import TINY, TINY_STEPS
 
 # The suite runs two processes on the cores at once (pytest-xdist), each with runs of two
-# threads: pinned pools would wait on each other there (runtime.PIN_THREADS_ENV; the
-# suite took 13 min 53 s pinned against 10 min 41 s). tests/test_thread_pinning.py pins.
+# threads: pinned pools would wait on each other there (runtime.PIN_THREADS_ENV; two
+# 300 x 30 runs side by side took 7.4 ms a step pinned, 6.1 unpinned, medians).
+# tests/test_thread_pinning.py pins.
 os.environ.setdefault(runtime.PIN_THREADS_ENV, "0")
 
 
