@@ -264,7 +264,7 @@ def pinned_cores() -> tuple[int, ...]:
     """The core each CPU worker thread of the running Taichi is held to, in the pool's
     order (empty: not pinned, one thread, a GPU, or before :func:`init`;
     ``RuntimeConfig.pin_threads``)."""
-    return _pinned if _active is not None else ()
+    return _pinned
 
 
 def active() -> RuntimeConfig | None:

@@ -85,27 +85,24 @@ def test_a_pool_with_fewer_workers_than_cores_is_left_free(monkeypatch):
         _release(threads, locks)
 
 
-def _affinities() -> list[set[int]]:
+def _affinity_by_thread() -> dict[int, set[int]]:
     """The cores each thread of this process but the calling one may run on (threads
     that end while they are read are left out)."""
-    held = []
+    held = {}
     for thread in thread_pinning.thread_ids() - {threading.get_native_id()}:
         try:
-            held.append(os.sched_getaffinity(thread))
+            held[thread] = os.sched_getaffinity(thread)
         except ProcessLookupError:
             continue
     return held
+
+
+def _affinities() -> list[set[int]]:
+    return list(_affinity_by_thread().values())
 
 
 def _threads_held_to(core: int) -> list[int]:
-    held = []
-    for thread in thread_pinning.thread_ids():
-        try:
-            if os.sched_getaffinity(thread) == {core}:
-                held.append(thread)
-        except ProcessLookupError:
-            continue
-    return held
+    return [thread for thread, cores in _affinity_by_thread().items() if cores == {core}]
 
 
 def _cpu_seconds(thread: int) -> float:
