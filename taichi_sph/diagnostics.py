@@ -156,24 +156,30 @@ def kernel_profiles(
     dz = float(z_centres[1] - z_centres[0]) if nz > 1 else 1.0
     h = np.broadcast_to(np.asarray(smoothing_length, dtype=float), x.shape)
     reach = 2.0 * float(h.max()) if h.size else 0.0
-    near_x, near_z = np.rint((x - x_centres[0]) / dx), np.rint((z - z_centres[0]) / dz)
+    # each particle's nodes: the rows within reach of its nearest row at once, the
+    # columns within reach of its nearest column one at a time
+    near_i = np.rint((x - x_centres[0]) / dx).astype(int)
+    near_k = np.rint((z - z_centres[0]) / dz).astype(int)
+    k = near_k[:, None] + np.arange(-int(np.ceil(reach / dz)), int(np.ceil(reach / dz)) + 1)
+    k_on_grid = (k >= 0) & (k < nz)
+    z_offset = z[:, None] - z_centres[np.clip(k, 0, nz - 1)]
     weight = np.zeros(nx * nz)
     pressure_sum = np.zeros(nx * nz)
     dense_sum = np.zeros(nx * nz)
     dense_volume = np.where(dense, volume, 0.0)
     for di in range(-int(np.ceil(reach / dx)), int(np.ceil(reach / dx)) + 1):
-        for dk in range(-int(np.ceil(reach / dz)), int(np.ceil(reach / dz)) + 1):
-            i, k = (near_x + di).astype(int), (near_z + dk).astype(int)
-            on_grid = (i >= 0) & (i < nx) & (k >= 0) & (k < nz)
-            i, k = i[on_grid], k[on_grid]
-            r = np.hypot(x[on_grid] - x_centres[i], z[on_grid] - z_centres[k])
-            w = wendland_c2_np(r, h[on_grid])
-            node = k * nx + i
-            weight += np.bincount(node, weights=volume[on_grid] * w, minlength=nx * nz)
-            pressure_sum += np.bincount(
-                node, weights=pressure[on_grid] * volume[on_grid] * w, minlength=nx * nz
-            )
-            dense_sum += np.bincount(node, weights=dense_volume[on_grid] * w, minlength=nx * nz)
+        i = near_i + di
+        on_grid = k_on_grid & ((i >= 0) & (i < nx))[:, None]
+        particle = np.nonzero(on_grid)[0]
+        x_offset = x - x_centres[np.clip(i, 0, nx - 1)]
+        r = np.hypot(x_offset[:, None], z_offset)[on_grid]
+        w = wendland_c2_np(r, h[particle])
+        node = (k * nx + i[:, None])[on_grid]
+        weight += np.bincount(node, weights=volume[particle] * w, minlength=nx * nz)
+        pressure_sum += np.bincount(
+            node, weights=pressure[particle] * volume[particle] * w, minlength=nx * nz
+        )
+        dense_sum += np.bincount(node, weights=dense_volume[particle] * w, minlength=nx * nz)
     reached = weight > 0
     safe = np.where(reached, weight, 1.0)
     mean_p = np.where(reached, pressure_sum / safe, np.nan)

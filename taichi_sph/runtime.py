@@ -10,9 +10,8 @@ import os
 from pathlib import Path
 
 import taichi as ti
-from taichi.lang.ast import ast_transformer_utils
 
-from . import kernel_cache, thread_pinning
+from . import kernel_cache, kernel_translation, thread_pinning
 from .config import RuntimeConfig
 from .errors import ArchUnavailable
 
@@ -122,49 +121,6 @@ def device_memory_gb(fluid_particles: int | None) -> float:
     return max(1.0, GPU_BASE_GB + particles * GPU_BYTES_PER_PARTICLE / 2**30)
 
 
-def remember_source_excerpts() -> None:
-    """Let Taichi format each kernel line's source excerpt once per process.
-
-    Taichi's translation of a kernel formats, for every node, the excerpt its error
-    messages would quote (the line, carets under the node, wrapped at 80 columns), and
-    every ``@ti.data_oriented`` instance translates its kernels anew: with the kernels
-    in the offline cache that was a fifth of a solver's start-up, 0.5 s of 2.3-2.45 s
-    (docs/performance.md, "Version 0.8.1"). An excerpt depends only on the node's place
-    in the source and that source text, so the same text is kept and handed out again:
-    error messages are unchanged. Idempotent; nothing is changed if this Taichi's
-    translator has no ``get_pos_info`` (another version)."""
-    context = getattr(ast_transformer_utils, "ASTTransformerContext", None)
-    format_excerpt = getattr(context, "get_pos_info", None)
-    if format_excerpt is None or getattr(format_excerpt, "remembers", False):
-        return
-    excerpts: dict[tuple, str] = {}
-
-    def get_pos_info(ctx, node) -> str:
-        try:
-            key = (
-                ctx.file,
-                ctx.lineno_offset,
-                ctx.indent,
-                ctx.func.func.__name__,
-                type(node).__name__,
-                node.lineno,
-                node.end_lineno,
-                node.col_offset,
-                node.end_col_offset,
-                tuple(ctx.src[node.lineno - 1 : node.end_lineno]),
-            )
-        except (AttributeError, TypeError):
-            return format_excerpt(ctx, node)
-        excerpt = excerpts.get(key)
-        if excerpt is None:
-            excerpt = excerpts[key] = format_excerpt(ctx, node)
-        return excerpt
-
-    get_pos_info.remembers = True  # type: ignore[attr-defined]
-    get_pos_info.formats = format_excerpt  # type: ignore[attr-defined]
-    context.get_pos_info = get_pos_info
-
-
 def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     """Start (or restart, if the settings changed) the Taichi runtime.
 
@@ -205,7 +161,7 @@ def init(runtime: RuntimeConfig, fluid_particles: int | None = None) -> None:
     # the process included): a lock left by a killed process must be gone by then
     kernel_cache.release_stale_lock(folder)
     _watch_cache_lock(folder)
-    remember_source_excerpts()
+    kernel_translation.remember()
     quiet = (
         contextlib.nullcontext() if _banner_asked() else contextlib.redirect_stdout(io.StringIO())
     )

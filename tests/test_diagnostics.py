@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from taichi_sph import diagnostics as diag
+from taichi_sph.smoothing_kernels import wendland_c2_np
 
 DP = 0.01
 GEOMETRY = diag.Geometry(
@@ -100,6 +101,32 @@ def test_coarse_particles_leave_no_profile_cell_inside_the_fluid_empty():
     )
     assert np.isfinite(mean_p).all() and np.isfinite(fraction).all()
     np.testing.assert_allclose(mean_p, 7.0, rtol=1e-12)  # a uniform field, exactly
+
+
+def test_kernel_profiles_are_the_sums_over_every_particle_of_a_random_cloud():
+    # The definition (PROFILE_COMMENT) summed directly over every centre and particle:
+    # particles of different smoothing lengths, some outside the grid. Equal to
+    # round-off (1e-12 relative: sums of 60 terms in another order).
+    rng = np.random.default_rng(7)
+    n = 60
+    x, z = rng.uniform(-0.05, 0.25, n), rng.uniform(-0.05, 0.15, n)  # x_centres to 0.39 m
+    volume, pressure = rng.uniform(1e-4, 3e-4, n), rng.normal(900.0, 200.0, n)
+    dense, h = rng.random(n) < 0.5, rng.uniform(0.01, 0.03, n)
+    x_centres, z_centres = 0.0125 + 0.025 * np.arange(16), 0.0125 + 0.025 * np.arange(4)
+    mean_p, fraction = diag.kernel_profiles(x, z, volume, dense, pressure, h, x_centres, z_centres)
+    r = np.hypot(
+        x_centres[None, :, None] - x[None, None, :], z_centres[:, None, None] - z[None, None, :]
+    )
+    w = volume * wendland_c2_np(r, h)  # (nz, nx, particle)
+    weight = w.sum(axis=-1)
+    with np.errstate(invalid="ignore"):
+        expected_p = (w * pressure).sum(axis=-1) / weight
+        expected_fraction = (w * dense).sum(axis=-1) / weight
+    assert np.isnan(mean_p).any() and not np.isnan(mean_p).all()  # both kinds of centre
+    np.testing.assert_allclose(mean_p, np.where(weight > 0, expected_p, np.nan), rtol=1e-12)
+    np.testing.assert_allclose(
+        fraction, np.where(weight > 0, expected_fraction, np.nan), rtol=1e-12, atol=1e-15
+    )
 
 
 def test_centres_beyond_every_support_are_nan():

@@ -167,35 +167,3 @@ def test_the_kernel_cache_holds_the_test_suites_kernels_unless_told_otherwise(mo
     runtime.init(RuntimeConfig(threads=1))
     assert ti.lang.impl.current_cfg().offline_cache_max_size_of_files == 2**28
     runtime.reset()
-
-
-def test_remembered_source_excerpts_leave_taichis_error_messages_as_they_were():
-    # runtime.init lets Taichi format each kernel line's source excerpt once per
-    # process (a fifth of a solver's start-up); a translation error must read the
-    # same as with Taichi's own formatting, the first time and when remembered.
-    import taichi as ti
-    from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
-
-    runtime.init(RuntimeConfig())
-    remembering = ASTTransformerContext.get_pos_info
-    assert getattr(remembering, "remembers", False)
-
-    @ti.kernel
-    def broken() -> ti.f32:
-        return not_a_name_anywhere * 2.0  # noqa: F821 (the error under test)
-
-    def message() -> str:
-        with pytest.raises(ti.TaichiCompilationError) as error:
-            broken()
-        return str(error.value)
-
-    first, remembered = message(), message()
-    ASTTransformerContext.get_pos_info = remembering.formats
-    try:
-        taichis_own = message()
-    finally:
-        ASTTransformerContext.get_pos_info = remembering
-    assert first == remembered == taichis_own
-    assert "test_runtime.py" in first and "^" in first and "not_a_name_anywhere" in first
-    runtime.remember_source_excerpts()  # a second call changes nothing
-    assert ASTTransformerContext.get_pos_info is remembering
