@@ -4,8 +4,8 @@ Taichi's Python front end translates every kernel of every ``@ti.data_oriented``
 instance anew (its offline cache keeps the machine code, keyed by what the translation
 gives), and inlines each ``@ti.func`` by reading, wrapping and parsing its source again
 at every call site. So each solver, and each run of a study or a test in one process,
-pays for it: for the tests' 40 x 4 case with its kernels in the cache, about 3.0 s a
-run, most of it that translation (docs/performance.md, "Version 0.9.0"). What depends
+pays for it: for the tests' 40 x 4 case with its kernels in the cache, about half of a
+run's 2 s (docs/performance.md, "Version 0.8.10"). What depends
 only on a function's source text is kept here and handed out again, so a translation
 gives the same intermediate code, and the same error messages, as before.
 :func:`remember` installs it all (``runtime.init`` calls it); each part is idempotent,
@@ -75,11 +75,11 @@ def remember_function_sources() -> None:
 
     Before translating a kernel or inlining a ``@ti.func``, Taichi finds the function's
     file and lines with ``inspect`` (which tokenises the file to find the function's
-    end) and passes every line through ``textwrap.fill``: 357 times for one solver of
-    the tests' 40 x 4 case, 0.8 s of its 3.0 s. A function object's source cannot
-    change while it lives (a new definition is a new object), so the file and lines are
-    kept per function object, for as long as it lives, and each line's fill per line's
-    text; the same text is handed out again, and translated as before."""
+    end) and passes every line through ``textwrap.fill``: 357 times for one run of the
+    tests' 40 x 4 case, 0.8 s of its 3.8 s under ``cProfile``. A function object's
+    source cannot change while it lives (a new definition is a new object), so the file
+    and lines are kept per function object, for as long as it lives, and each line's
+    fill per line's text; the same text is handed out again, and translated as before."""
     read_lines = getattr(kernel_impl, "getsourcelines", None)
     read_file = getattr(kernel_impl, "getsourcefile", None)
     if read_lines is None or read_file is None or not hasattr(kernel_impl, "textwrap"):
