@@ -35,6 +35,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from .kernel_launch import Launcher
 from .runtime import on_cpu, serial_loops
 
 PAIR_LOOP_BLOCK = 256
@@ -407,6 +408,10 @@ class FluidNeighbourhood:
         self.list_radius = 0.0
         self.sort_due = ti.field(ti.i32, ())
         """1 once :meth:`decide_sort` found that the lists must be rebuilt."""
+        self._launcher: Launcher | None = None
+        """The re-sort's kernel with its ``then`` fixed (made by the first re-sort)."""
+        self.ran_short = False
+        """True if some list ran out of room at the last :meth:`sort`."""
 
     @ti.func
     def restart_widest(self):
@@ -476,16 +481,21 @@ class FluidNeighbourhood:
         every particle's neighbours within the widest support plus the skin; in the
         same loop, ``then.after_listing(i)`` for each particle ``i`` once its list is
         built, after ``then.before_listing()`` and before ``then.after_lists()``
-        (``@ti.func``: the solver's)."""
-        radius = self.list_radius_for(self.widest_h[None])
-        self._sort_and_list(int(self._sorted), radius, then)
+        (``@ti.func``: the solver's). Sets :attr:`ran_short` to whether some list, of
+        these or of ``then.lists_short()``, ran out of room."""
+        launcher = self._launcher
+        if launcher is None or launcher.templates[0] is not then:
+            launcher = self._launcher = Launcher(self._sort_and_list, then)
+        short = launcher(int(self._sorted), self.list_radius_for(self.widest_h[None]))
+        self.ran_short = bool(short)
         self._sorted = True
 
     @ti.kernel
-    def _sort_and_list(self, moved: ti.i32, radius: ti.f64, then: ti.template()):
+    def _sort_and_list(self, then: ti.template(), moved: ti.i32, radius: ti.f64) -> ti.i32:
         # one launch (each costs about 90 us more than a loop on the project's VM), and
         # few loops (each costs 40-90 us to hand out on two threads; docs/performance.md,
-        # versions 0.7.2, 0.7.4 and 0.7.5)
+        # versions 0.7.2, 0.7.4 and 0.7.5); returns 1 if a list ran out of room, so that
+        # a re-sort reads back one number
         self.grid.place(self.fluid.position, self.fluid.n, moved)
         self.fluid.gather(self.grid.order)
         ti.loop_config(serialize=ti.static(serial_loops()))
@@ -503,6 +513,10 @@ class FluidNeighbourhood:
             self.lists.list_one(self.grid, listed, i)
             then.after_listing(i)
         then.after_lists()
+        short = then.lists_short()
+        if self.lists.most[None] > self.lists.capacity:
+            short = 1
+        return short
 
     def longest_list(self) -> int:
         """Entries of the longest list at the last build (beyond the room: cut short)."""

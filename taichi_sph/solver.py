@@ -146,8 +146,9 @@ class Solver:
         if self.neighbourhood.widest_smoothing_length > self.parameters.max_smoothing_length:
             self.check_health()  # the run has gone unstable: name the cause, not the lists
         self.neighbourhood.sort(then=self)
-        self.health.check_neighbour_lists(self.neighbourhood, self._where)
-        self._check_wall_lists()
+        if self.neighbourhood.ran_short:  # the numbers read back only then
+            self.health.check_neighbour_lists(self.neighbourhood, self._where)
+            self._check_wall_lists()
 
     def _allocate_wall_lists(self) -> None:
         # slots for the particles in the cells marked near a wall (NEAR_WALL_ROOM), each
@@ -188,6 +189,11 @@ class Solver:
         its mark near walls, and its equation of state in the new order."""
         self.mark_near_walls(i)
         self.terms.update_particle(self.fluid, i)
+
+    @ti.func
+    def lists_short(self):
+        """1 if the walls' lists of the last listing ran out of room, else 0."""
+        return ti.cast(self._wall_lists_short[None] != 0, ti.i32)
 
     @ti.func
     def after_lists(self):

@@ -22,6 +22,7 @@ import numpy as np
 import taichi as ti
 
 from .energy_budget import FORCE_TERMS, PARTICLE_TERMS
+from .kernel_launch import Launcher
 from .particle_motion import shifted_velocity
 from .runtime import serial_loops
 
@@ -171,6 +172,8 @@ class MidpointIntegrator:
         """1 while the current stage may run (the lists are current), else 0."""
         self._stopped_at = ti.field(ti.i32, ())
         """The stage the lists fell due before (``STEP_DONE``: none)."""
+        self._launcher: Launcher | None = None
+        """The step's kernel with its passes fixed (made by the first step)."""
 
     def start(self, passes: PairPasses) -> None:
         """Rates, advection velocity and time step of the initial state."""
@@ -197,11 +200,20 @@ class MidpointIntegrator:
             int(timed),
             damping,
         )
-        stage = self._step_from(passes, HALF_DRIFT, *args)
+        launch = self._step_launcher(passes)
+        stage = launch(HALF_DRIFT, *args)
         while stage in (FORCES_AND_KICK, RATES_AND_FINISH):
             passes.rebuild_neighbours()
-            stage = self._step_from(passes, stage, *args)
+            stage = launch(stage, *args)
         return stage
+
+    def _step_launcher(self, passes: PairPasses) -> Launcher:
+        # the step's kernel for these passes, launched without Taichi's work in Python
+        # on each call (kernel_launch)
+        launcher = self._launcher
+        if launcher is None or launcher.templates[0] is not passes:
+            launcher = self._launcher = Launcher(self._step_from, passes)
+        return launcher
 
     @property
     def clock(self) -> float:
