@@ -8,6 +8,7 @@
 import taichi as ti
 
 from .equation_of_state import TaitEquationOfState
+from .kernel_launch import data_oriented
 from .neighbour_grid import PAIR_LOOP_BLOCK
 from .runtime import serial_loops
 from .smoothing_kernels import wendland_c2
@@ -37,7 +38,7 @@ def shepard_weights(mass_j, rho_j, w):
     return mass_j * w, mass_j / rho_j * w
 
 
-@ti.data_oriented
+@data_oriented
 class SamePhaseDensityDiffusion:
     """delta-SPH density diffusion between particles of one phase, with the hydrostatic
     density jump removed (:func:`density_diffusion`); ``delta = 0`` leaves it out."""
@@ -71,7 +72,7 @@ class SamePhaseDensityDiffusion:
         )
 
 
-@ti.data_oriented
+@data_oriented
 class ShepardFilter:
     """Shepard density re-initialisation every ``interval`` steps (0: never), over
     same-phase neighbours, ``i`` included (SCHEME.md "Density re-initialisation"):

@@ -9,6 +9,8 @@ for both. Densities in kg m-3, pressures in Pa, speeds in m s-1.
 import numpy as np
 import taichi as ti
 
+from .kernel_launch import data_oriented
+
 
 def reference_pressure(rest_density_heavy: float, sound_speed: float, gamma: float) -> float:
     """``B = rho0_heavy c0^2 / gamma``, Pa."""
@@ -99,7 +101,7 @@ def reference_pressure_of_phase(
     return reference_pressure
 
 
-@ti.data_oriented
+@data_oriented
 class TaitEquationOfState:
     """The Tait law with the dense phase's reference pressure ``B`` (Pa), exponent
     ``gamma``, and either one ``B`` for both phases or one sound speed

@@ -15,6 +15,7 @@ import numpy as np
 import taichi as ti
 
 from .config import SchemeConfig
+from .kernel_launch import data_oriented
 from .neighbour_grid import FluidNeighbourhood
 from .parameters import SMOOTHING_LENGTH_HEADROOM, Parameters
 from .particles import FluidParticles
@@ -43,7 +44,7 @@ class SimulationError(RuntimeError):
         self.particles = particles
 
 
-@ti.data_oriented
+@data_oriented
 class HealthMonitor:
     """Scans the fluid particles on the device and turns what it finds into a
     :class:`SimulationError` naming the worst particles (by initial index)."""

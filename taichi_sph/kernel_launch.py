@@ -14,15 +14,23 @@ set the remaining arguments on a launch context and launch the same compiled ker
 which gives the same results as Taichi's own call. Anything it does not handle (a
 kernel that prints, autodiff, arguments other than numbers, a return value other than
 one number, another Taichi runtime since) goes through Taichi.
+
+:func:`data_oriented` is ``ti.data_oriented`` with a shorter way through the attribute
+hook it installs: Taichi's hook asks every attribute read from Python whether it is a
+kernel, and for an attribute that is itself a ``@ti.data_oriented`` object the question
+goes through that object's hook too (2.9 us to read ``solver.integrator``, 0.85 us an
+integer, against 0.07 us for a plain object's attribute).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from types import FunctionType, MethodType
+from typing import Any, TypeVar
 
 import numpy as np
+import taichi as ti
 from taichi.lang import impl
 from taichi.lang.enums import AutodiffMode
 from taichi.lang.exception import (
@@ -38,6 +46,47 @@ from taichi.types.utils import is_signed
 
 REALS = (float, int, np.floating, np.integer)
 INTEGERS = (int, np.integer)
+
+Class = TypeVar("Class", bound=type)
+KERNEL_MARK = "_is_wrapped_kernel"
+"""The attribute ``ti.kernel`` sets on the function it returns (Taichi 1.7)."""
+
+
+def data_oriented(cls: Class) -> Class:
+    """``ti.data_oriented(cls)``, where an attribute that cannot be a kernel is read
+    without Taichi's hook asking whether it is one. Taichi's hook reads this class's
+    kernels, properties and static methods, and any function or method that carries
+    Taichi's kernel mark (an inherited kernel, or one set on the object)."""
+    cls = ti.data_oriented(cls)
+    taichis = cls.__getattribute__
+    asked = {
+        name
+        for name, member in cls.__dict__.items()
+        if isinstance(member, (property, staticmethod)) or hasattr(member, KERNEL_MARK)
+    }
+    # what super(cls, self).__getattribute__ finds: the next hook in the method order
+    # (a base class's, installed when it was defined), or object's
+    following = next(
+        c.__dict__["__getattribute__"] for c in cls.__mro__[1:] if "__getattribute__" in c.__dict__
+    )
+    members = cls.__dict__
+
+    def __getattribute__(self, item):
+        if item in asked:
+            return taichis(self, item)
+        value = following(self, item)
+        kind = type(value)
+        if kind is MethodType:  # this class's own methods are known not to be kernels
+            function = value.__func__
+            marked = members.get(item) is not function and hasattr(function, KERNEL_MARK)
+        elif kind is FunctionType:
+            marked = hasattr(value, KERNEL_MARK)
+        else:
+            return value
+        return taichis(self, item) if marked else value
+
+    cls.__getattribute__ = __getattribute__
+    return cls
 
 
 class Launcher:

@@ -8,6 +8,7 @@ sums ``-m_j (pressure + viscosity + tensile) F_ij r_ij`` over the neighbours.
 
 import taichi as ti
 
+from .kernel_launch import data_oriented
 from .smoothing_kernels import wendland_c2_pair
 
 
@@ -61,7 +62,7 @@ def tensile_term(r_i, r_j, w_ratio, exponent: ti.template()):
     return (r_i + r_j) * ti.pow(w_ratio, exponent)
 
 
-@ti.data_oriented
+@data_oriented
 class MonaghanPressure:
     """The paper's pressure pair term, :func:`monaghan_pressure_term`."""
 
@@ -70,7 +71,7 @@ class MonaghanPressure:
         return monaghan_pressure_term(p_i, volume_i, p_j, volume_j)
 
 
-@ti.data_oriented
+@data_oriented
 class MultiphasePressure:
     """The multiphase pressure pair term, :func:`multiphase_pressure_term`."""
 
@@ -83,7 +84,7 @@ PRESSURE_FORMS = {"monaghan": MonaghanPressure, "multiphase": MultiphasePressure
 """Pressure pair terms by ``SchemeConfig.pressure_gradient``."""
 
 
-@ti.data_oriented
+@data_oriented
 class MomentumPressure:
     """The pressure the momentum pair sums see, and the body force that goes with it.
 
@@ -124,7 +125,7 @@ class MomentumPressure:
         return acc
 
 
-@ti.data_oriented
+@data_oriented
 class ArtificialViscosity:
     """Monaghan's artificial viscosity with coefficient ``alpha`` (and, if ``relative``,
     the relative velocity in the signal speed)."""
@@ -144,7 +145,7 @@ class ArtificialViscosity:
         return artificial_viscosity(self.alpha, signal_speed, v_ij, r_ij, r, rho_mean)
 
 
-@ti.data_oriented
+@data_oriented
 class TensileCorrection:
     """Monaghan's (2000) tensile-instability correction where pressures are negative;
     ``active = False`` leaves it out of the force pass."""

@@ -35,7 +35,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from .kernel_launch import Launcher
+from .kernel_launch import Launcher, data_oriented
 from .runtime import on_cpu, serial_loops
 
 PAIR_LOOP_BLOCK = 256
@@ -76,7 +76,7 @@ SEARCH_MARGIN = 1.0e-4
 """Relative widening of the neighbour search radius, against round-off in cell indices."""
 
 
-@ti.data_oriented
+@data_oriented
 class GridGeometry:
     """Cells over the box ``origin .. origin + extent`` (m), numbered row by row."""
 
@@ -147,7 +147,7 @@ class GridGeometry:
         return self.column(x.x - reach), self.column(x.x + reach)
 
 
-@ti.data_oriented
+@data_oriented
 class NeighbourGrid:
     """Cell lists of up to ``capacity`` particles over the cells of ``geometry``."""
 
@@ -298,7 +298,7 @@ class NeighbourGrid:
                     placed += 1
 
 
-@ti.data_oriented
+@data_oriented
 class NeighbourList:
     """Per-particle lists of the particles within a radius, built from a sorted grid.
 
@@ -377,7 +377,7 @@ class NeighbourList:
             ti.atomic_max(self.most[None], found)
 
 
-@ti.data_oriented
+@data_oriented
 class FluidNeighbourhood:
     """The fluid particles' grid and neighbour lists, how far the particles have moved
     since the last sort (``grid.drift``) and the widest smoothing length (``widest_h``),

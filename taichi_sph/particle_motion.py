@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import taichi as ti
 
+from .kernel_launch import data_oriented
+
 MAX_SHIFT = 0.1
 """Largest particle shift per step, in particle spacings *(choice)*."""
 
@@ -42,7 +44,7 @@ def shifted_velocity(v, velocity_gradient, shift):
     return v + velocity_gradient @ shift
 
 
-@ti.data_oriented
+@data_oriented
 class XSPH:
     """Particles move with ``v + eps xi``, ``xi = sum_j`` :func:`xsph_correction`."""
 
@@ -55,7 +57,7 @@ class XSPH:
         return self.eps * xsph_sum
 
 
-@ti.data_oriented
+@data_oriented
 class FickianShifting:
     """Particle shifting with coefficient ``A`` (:func:`particle_shift`), capped at
     :data:`MAX_SHIFT` spacings a step; ``A = 0`` leaves it out (and the concentration

@@ -4,6 +4,7 @@ import numpy as np
 import taichi as ti
 
 from .energy_budget import FORCE_TERMS, PARTICLE_TERMS
+from .kernel_launch import data_oriented
 from .runtime import serial_loops
 
 BUDGET_TERMS = len(PARTICLE_TERMS)
@@ -13,7 +14,7 @@ CHECKPOINT_KEYS = {"advection_velocity": "transport_velocity"}
 keys did not, so that its checkpoints resume)."""
 
 
-@ti.data_oriented
+@data_oriented
 class FluidParticles:
     """Fluid particles of both phases. Rest density and mass are per particle.
 
@@ -239,7 +240,7 @@ _NUMPY_TYPES = {ti.f32: np.float32, ti.f64: np.float64, ti.i32: np.int32}
 """The numpy element type of each Taichi one the particles' fields use."""
 
 
-@ti.data_oriented
+@data_oriented
 class FixedParticles:
     """Fixed wall particles: positions only (m), the first ``n`` of ``capacity`` active."""
 

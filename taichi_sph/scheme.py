@@ -16,6 +16,7 @@ import taichi as ti
 from .config import SchemeConfig
 from .continuity import SamePhaseDensityDiffusion, ShepardFilter
 from .equation_of_state import TaitEquationOfState
+from .kernel_launch import data_oriented
 from .momentum import (
     PRESSURE_FORMS,
     ArtificialViscosity,
@@ -29,7 +30,7 @@ from .particle_motion import XSPH, FickianShifting
 from .time_integration import StableTimeStep
 
 
-@ti.data_oriented
+@data_oriented
 class PairSmoothingLength:
     """``h_ij`` of a pair: the mean ``(h_i + h_j)/2`` or the larger of the two, m."""
 
@@ -46,7 +47,7 @@ class PairSmoothingLength:
         return h
 
 
-@ti.data_oriented
+@data_oriented
 @dataclass(frozen=True)
 class SchemeTerms:
     """Every term of one scheme (built by :func:`build_scheme`), and the per-particle

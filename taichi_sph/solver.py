@@ -26,6 +26,7 @@ from .config import SimulationConfig
 from .continuity import density_rate
 from .health import HEALTH_CHECK_INTERVAL, HealthMonitor, SimulationError
 from .initial_conditions import InitialState, build_initial_state
+from .kernel_launch import data_oriented
 from .neighbour_grid import PAIR_LOOP_BLOCK, FluidNeighbourhood, GridGeometry, pair_lanes
 from .parameters import derive
 from .particle_motion import velocity_gradient_pair, xsph_correction
@@ -50,7 +51,7 @@ WALL_OWN_LISTS_SHORT = 2
 (:meth:`~taichi_sph.walls.base.WallParticles.list_fluid`)."""
 
 
-@ti.data_oriented
+@data_oriented
 class Solver:
     """WCSPH model of one case, built from a :class:`SimulationConfig` (and, for tests,
     an :class:`InitialState` of its own).

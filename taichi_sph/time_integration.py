@@ -22,7 +22,7 @@ import numpy as np
 import taichi as ti
 
 from .energy_budget import FORCE_TERMS, PARTICLE_TERMS
-from .kernel_launch import Launcher
+from .kernel_launch import Launcher, data_oriented
 from .particle_motion import shifted_velocity
 from .runtime import serial_loops
 
@@ -101,7 +101,7 @@ def settling_damping(step: int, settle_steps: int, initial: float) -> float:
     return initial * 0.5 * (1.0 + math.cos(math.pi * step / settle_steps))
 
 
-@ti.data_oriented
+@data_oriented
 class StableTimeStep:
     """``dt = courant_factor * min_i h_i / (2 c_i)`` and, with a ``force_factor``, at
     most ``force_factor * min_i sqrt(h_i / |F_i|)``."""
@@ -137,7 +137,7 @@ class PairPasses(Protocol):
     def density_rate_pass(self, live) -> None: ...
 
 
-@ti.data_oriented
+@data_oriented
 class MidpointIntegrator:
     """The midpoint scheme's stages over the fluid particles, the time step they leave
     for the next step and the clock, all kept on the device.

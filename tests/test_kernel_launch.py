@@ -9,7 +9,7 @@ from taichi.lang.exception import TaichiRuntimeTypeError
 
 from taichi_sph import runtime
 from taichi_sph.config import RuntimeConfig
-from taichi_sph.kernel_launch import Launcher
+from taichi_sph.kernel_launch import Launcher, data_oriented
 
 
 @ti.data_oriented
@@ -118,3 +118,63 @@ def test_a_launcher_without_a_return_value_and_across_a_new_runtime(monkeypatch)
     fresh(0.5)
     assert calls == ["bump"]
     assert np.array_equal(counter.counts.to_numpy(), [2.0, 4.0])
+
+
+def two_classes(decorate):
+    """A base and a derived class, decorated with ``decorate``: kernels (own and
+    inherited), a property, a static method, methods and plain attributes."""
+
+    @decorate
+    class Base:
+        def __init__(self) -> None:
+            self.values = ti.field(ti.i32, 3)
+            self.count = 3
+
+        @ti.kernel
+        def fill(self, value: ti.i32):
+            for i in range(3):
+                self.values[i] = value
+
+        def total(self) -> int:
+            return int(self.values.to_numpy().sum())
+
+    @decorate
+    class Derived(Base):
+        label = "derived"
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.partner = Base()
+
+        @ti.kernel
+        def double(self):
+            for i in range(3):
+                self.values[i] *= 2
+
+        @property
+        def doubled_total(self) -> int:
+            return 2 * self.total()
+
+        @staticmethod
+        def name() -> str:
+            return "derived"
+
+    return Derived
+
+
+@pytest.mark.parametrize("decorate", [ti.data_oriented, data_oriented])
+def test_data_oriented_reads_every_kind_of_attribute_as_taichis_hook_does(decorate):
+    runtime.init(RuntimeConfig(threads=1))
+    obj = two_classes(decorate)()
+    obj.fill(2)  # an inherited kernel
+    obj.double()  # its own kernel
+    assert obj.total() == 12 and obj.doubled_total == 24  # a method, a property
+    assert obj.name() == "derived" and obj.label == "derived" and obj.count == 3
+    obj.partner.fill(5)  # a kernel of an attribute that is itself data-oriented
+    assert obj.partner.total() == 15 and obj.total() == 12
+    stray = obj.partner.fill  # a bound kernel set on another object runs on its owner
+    obj.other = stray
+    obj.other(1)
+    assert obj.partner.total() == 3 and obj.total() == 12
+    with pytest.raises(AttributeError):
+        obj.missing  # noqa: B018 (the read is the test)

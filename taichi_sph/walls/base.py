@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 import taichi as ti
 
+from ..kernel_launch import data_oriented
 from ..neighbour_grid import PAIR_LANES, GridGeometry, NeighbourGrid
 from ..particles import FixedParticles
 
@@ -85,7 +86,7 @@ class WallContext:
     real: type
 
 
-@ti.data_oriented
+@data_oriented
 class WallParticles:
     """Fixed particles of one wall model, kept in cell order in their own grid."""
 

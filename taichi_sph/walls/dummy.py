@@ -32,6 +32,7 @@ import taichi as ti
 
 from ..config import SimulationConfig
 from ..continuity import density_rate
+from ..kernel_launch import data_oriented
 from ..neighbour_grid import PAIR_LOOP_BLOCK, pair_lanes
 from ..parameters import SMOOTHING_LENGTH_HEADROOM, Parameters
 from ..runtime import serial_loops
@@ -72,7 +73,7 @@ def dummy_wall_particles(config: SimulationConfig, layers: int) -> np.ndarray:
     return np.stack([(i[outside] + 0.5) * dp, (k[outside] + 0.5) * dp], axis=1)
 
 
-@ti.data_oriented
+@data_oriented
 class DummyWalls(WallParticles):
     """Dummy wall particles and the pressure extrapolated onto them from the fluid."""
 

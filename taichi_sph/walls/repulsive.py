@@ -15,6 +15,7 @@ import numpy as np
 import taichi as ti
 
 from ..config import SimulationConfig
+from ..kernel_launch import data_oriented
 from ..parameters import Parameters
 from ..smoothing_kernels import boundary_quintic, wendland_c2_derivative
 from .base import TankWalls, WallContext, WallLayout, WallParticles, line_points
@@ -40,7 +41,7 @@ def boundary_force(
     return stiffness_over_beta * distance_factor * boundary_quintic(r / h, w0) * mass_factor * r_ib
 
 
-@ti.data_oriented
+@data_oriented
 class RepulsiveWalls(WallParticles):
     """The repulsive boundary particles of a run: the model's lines and the gate."""
 
