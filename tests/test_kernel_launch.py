@@ -178,3 +178,28 @@ def test_data_oriented_reads_every_kind_of_attribute_as_taichis_hook_does(decora
     assert obj.partner.total() == 3 and obj.total() == 12
     with pytest.raises(AttributeError):
         obj.missing  # noqa: B018 (the read is the test)
+
+
+def test_a_solvers_steps_and_re_sorts_launch_past_taichis_call(monkeypatch):
+    # After the first of each, the step's and the re-sort's kernels are launched by their
+    # launchers: a change that sent them back through Taichi's call (say, an argument
+    # the short path cannot set) would show here, not only as a slower step.
+    from taichi_sph.solver import Solver
+
+    from .helpers import TINY
+
+    solver = Solver(TINY)
+    solver.settle(until=10)  # a first step and a first re-sort through Taichi
+    sort, sorts = solver.neighbourhood.sort, []
+
+    def counted_sort(then: object) -> None:
+        sorts.append(solver.step_count)
+        sort(then)
+
+    solver.neighbourhood.sort = counted_sort
+    calls = calls_to_taichi(monkeypatch)
+    solver.settle()
+    solver.remove_gate()
+    solver.advance_to(0.1 * solver.parameters.time_scale)
+    assert solver.step_count > 80 and len(sorts) > 5
+    assert "_step_from" not in calls and "_sort_and_list" not in calls
