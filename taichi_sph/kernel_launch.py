@@ -101,6 +101,17 @@ class Launcher:
         self._through_taichi = False
         """True once the kernel was found to need Taichi's own call every time."""
 
+    @classmethod
+    def kept(
+        cls, current: Launcher | None, owner: object, name: str, *templates: object
+    ) -> Launcher:
+        """``current`` if it fixes these very template objects, else a new launcher of
+        ``owner``'s kernel ``name`` with them (for an owner that keeps its launcher)."""
+        same = current is not None and len(current.templates) == len(templates)
+        if same and all(a is b for a, b in zip(current.templates, templates, strict=True)):
+            return current
+        return cls(getattr(owner, name), *templates)
+
     def __call__(self, *values: object) -> Any:
         prepared, runtime = self._prepared, impl.get_runtime()
         if (

@@ -483,9 +483,7 @@ class FluidNeighbourhood:
         built, after ``then.before_listing()`` and before ``then.after_lists()``
         (``@ti.func``: the solver's). Sets :attr:`ran_short` to whether some list, of
         these or of ``then.lists_short()``, ran out of room."""
-        launcher = self._launcher
-        if launcher is None or launcher.templates[0] is not then:
-            launcher = self._launcher = Launcher(self._sort_and_list, then)
+        launcher = self._launcher = Launcher.kept(self._launcher, self, "_sort_and_list", then)
         short = launcher(int(self._sorted), self.list_radius_for(self.widest_h[None]))
         self.ran_short = bool(short)
         self._sorted = True

@@ -200,20 +200,12 @@ class MidpointIntegrator:
             int(timed),
             damping,
         )
-        launch = self._step_launcher(passes)
+        launch = self._launcher = Launcher.kept(self._launcher, self, "_step_from", passes)
         stage = launch(HALF_DRIFT, *args)
         while stage in (FORCES_AND_KICK, RATES_AND_FINISH):
             passes.rebuild_neighbours()
             stage = launch(stage, *args)
         return stage
-
-    def _step_launcher(self, passes: PairPasses) -> Launcher:
-        # the step's kernel for these passes, launched without Taichi's work in Python
-        # on each call (kernel_launch)
-        launcher = self._launcher
-        if launcher is None or launcher.templates[0] is not passes:
-            launcher = self._launcher = Launcher(self._step_from, passes)
-        return launcher
 
     @property
     def clock(self) -> float:
