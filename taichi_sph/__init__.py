@@ -14,7 +14,7 @@ The public API is loaded lazily::
 import os
 from importlib import import_module
 
-__version__ = "0.8.11"
+__version__ = "0.8.12"
 
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")  # no Taichi banner, unless asked
 
@@ -28,6 +28,7 @@ _API = {
     "scheme_preset": "config",
     "Solver": "solver",
     "SimulationError": "health",
+    "RuntimeRestarted": "errors",
     "run": "simulation",
     "RunResult": "simulation",
     "run_study": "study",

@@ -12,6 +12,11 @@ class ArchUnavailable(RuntimeError):
     """The requested arch (e.g. ``cuda``) is not available on this machine."""
 
 
+class RuntimeRestarted(RuntimeError):
+    """An object's Taichi fields were freed: the Taichi runtime it was built in has been
+    restarted since (Taichi runs one runtime per process)."""
+
+
 def suggestion(wrong: str, known: Iterable[str]) -> str:
     """``" (did you mean 'x'?)"`` for the known name nearest ``wrong``, or ``""``."""
     close = difflib.get_close_matches(wrong, list(known), n=1, cutoff=0.6)

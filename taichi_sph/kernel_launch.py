@@ -19,11 +19,15 @@ one number, another Taichi runtime since) goes through Taichi.
 hook it installs: Taichi's hook asks every attribute read from Python whether it is a
 kernel, and for an attribute that is itself a ``@ti.data_oriented`` object the question
 goes through that object's hook too (2.9 us to read ``solver.integrator``, 0.85 us an
-integer, against 0.07 us for a plain object's attribute).
+integer, against 0.07 us for a plain object's attribute). Its objects also remember the
+Taichi runtime they were built in: once that runtime has been restarted (which frees
+every field), reading one of their kernels, properties or fields raises
+:class:`~taichi_sph.errors.RuntimeRestarted`, where Taichi would crash the process.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import FunctionType, MethodType
@@ -39,10 +43,13 @@ from taichi.lang.exception import (
     TaichiRuntimeTypeError,
     handle_exception_from_cpp,
 )
+from taichi.lang.field import Field
 from taichi.lang.util import cook_dtype
 from taichi.types import primitive_types
 from taichi.types.annotations import template
 from taichi.types.utils import is_signed
+
+from .errors import RuntimeRestarted
 
 REALS = (float, int, np.floating, np.integer)
 INTEGERS = (int, np.integer)
@@ -50,13 +57,42 @@ INTEGERS = (int, np.integer)
 Class = TypeVar("Class", bound=type)
 KERNEL_MARK = "_is_wrapped_kernel"
 """The attribute ``ti.kernel`` sets on the function it returns (Taichi 1.7)."""
+BUILT_IN = "_taichi_runtime"
+"""The attribute in which an object of a :func:`data_oriented` class keeps the Taichi
+runtime that was running when its ``__init__`` returned (None if none had started)."""
+
+
+def ensure_alive(obj: object) -> None:
+    """Raise :class:`~taichi_sph.errors.RuntimeRestarted` if ``obj`` was built in a
+    Taichi runtime that has been restarted since (its fields are gone; using them would
+    crash the process)."""
+    try:
+        born = object.__getattribute__(obj, BUILT_IN)  # past the hooks
+    except AttributeError:  # not an object of a data_oriented class
+        return
+    if born is not None and born is not impl.get_runtime():
+        raise RuntimeRestarted(
+            f"this {type(obj).__name__} was built in a Taichi runtime that has been "
+            f"restarted since (by a solver built with other runtime settings, or by "
+            f"runtime.reset or ti.init), which freed its fields: build it again (a state "
+            f"saved before, save_state() or a checkpoint, restores it)"
+        )
+
+
+def _current_runtime() -> object | None:
+    # Taichi's runtime, if it has started
+    runtime = impl.get_runtime()
+    return runtime if runtime.prog is not None else None
 
 
 def data_oriented(cls: Class) -> Class:
     """``ti.data_oriented(cls)``, where an attribute that cannot be a kernel is read
     without Taichi's hook asking whether it is one. Taichi's hook reads this class's
     kernels, properties and static methods, and any function or method that carries
-    Taichi's kernel mark (an inherited kernel, or one set on the object)."""
+    Taichi's kernel mark (an inherited kernel, or one set on the object). An object
+    keeps the runtime running when its ``__init__`` returned; reading a kernel, a
+    property or a Taichi field from it once that runtime has been restarted raises
+    :class:`~taichi_sph.errors.RuntimeRestarted` (:func:`ensure_alive`)."""
     cls = ti.data_oriented(cls)
     taichis = cls.__getattribute__
     asked = {
@@ -73,6 +109,7 @@ def data_oriented(cls: Class) -> Class:
 
     def __getattribute__(self, item):
         if item in asked:
+            ensure_alive(self)
             return taichis(self, item)
         value = following(self, item)
         kind = type(value)
@@ -82,10 +119,24 @@ def data_oriented(cls: Class) -> Class:
         elif kind is FunctionType:
             marked = hasattr(value, KERNEL_MARK)
         else:
+            if issubclass(kind, Field):  # (isinstance would read __class__ through a hook)
+                ensure_alive(self)
             return value
-        return taichis(self, item) if marked else value
+        if marked:
+            ensure_alive(self)
+            return taichis(self, item)
+        return value
 
     cls.__getattribute__ = __getattribute__
+    build = cls.__dict__.get("__init__")
+    if build is not None:
+
+        @functools.wraps(build)
+        def __init__(self, *args, **kwargs):
+            build(self, *args, **kwargs)  # which may start Taichi (a solver does)
+            object.__setattr__(self, BUILT_IN, _current_runtime())
+
+        cls.__init__ = __init__
     return cls
 
 
@@ -120,6 +171,9 @@ class Launcher:
             and not (runtime.target_tape or runtime.fwd_mode_manager)
         ):
             return prepared.launch(values)
+        for obj in (*self.templates, getattr(self._kernel, "_kernel_owner", None)):
+            if obj is not None:
+                ensure_alive(obj)
         result = self._kernel(*self.templates, *values)
         if not self._through_taichi:
             self._prepared = _prepare(self._kernel, self.templates, values)

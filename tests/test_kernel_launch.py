@@ -203,3 +203,38 @@ def test_a_solvers_steps_and_re_sorts_launch_past_taichis_call(monkeypatch):
     solver.advance_to(0.1 * solver.parameters.time_scale)
     assert solver.step_count > 80 and len(sorts) > 5
     assert "_step_from" not in calls and "_sort_and_list" not in calls
+
+
+def test_a_solver_whose_runtime_was_restarted_raises_instead_of_crashing():
+    # Building a solver with other runtime settings restarts Taichi, which frees every
+    # older solver's fields: touching them crashed the process (a segmentation fault or
+    # an LLVM assertion, which takes a notebook's whole session with it). Now each way
+    # in raises, and what the message advises, a new solver given the saved state,
+    # gives that state back.
+    from taichi_sph.errors import RuntimeRestarted
+    from taichi_sph.solver import Solver
+
+    from .helpers import TINY
+
+    old = Solver(TINY)
+    old.remove_gate()
+    old.step()
+    saved = old.save_state()
+    other = Solver(TINY.replace(runtime={"precision": "f64"}))
+    attempts = {
+        "step": old.step,
+        "time": lambda: old.time,
+        "snapshot": old.snapshot,
+        "save_state": old.save_state,
+        "a field": lambda: old.fluid.position.to_numpy(),
+    }
+    for attempt in attempts.values():
+        with pytest.raises(RuntimeRestarted, match="restarted since"):
+            attempt()
+    assert old.config is TINY and old.step_count == 1  # plain attributes stay readable
+    other.remove_gate()
+    other.step()
+    assert other.step_count == 1
+    again = Solver(old.config)
+    again.restore_state(saved)
+    assert np.array_equal(again.save_state()["position"], saved["position"])
