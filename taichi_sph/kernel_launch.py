@@ -13,7 +13,8 @@ first call goes through Taichi (which compiles, or loads from its cache); later 
 set the remaining arguments on a launch context and launch the same compiled kernel,
 which gives the same results as Taichi's own call. Anything it does not handle (a
 kernel that prints, autodiff, arguments other than numbers, a return value other than
-one number, another Taichi runtime since) goes through Taichi.
+one number, another Taichi runtime since) goes through Taichi, unless the kernel's
+objects were built in a runtime that has been restarted: then it raises.
 
 :func:`data_oriented` is ``ti.data_oriented`` with a shorter way through the attribute
 hook it installs: Taichi's hook asks every attribute read from Python whether it is a

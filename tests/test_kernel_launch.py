@@ -221,14 +221,14 @@ def test_a_solver_whose_runtime_was_restarted_raises_instead_of_crashing():
     old.step()
     saved = old.save_state()
     other = Solver(TINY.replace(runtime={"precision": "f64"}))
-    attempts = {
-        "step": old.step,
-        "time": lambda: old.time,
-        "snapshot": old.snapshot,
-        "save_state": old.save_state,
-        "a field": lambda: old.fluid.position.to_numpy(),
-    }
-    for attempt in attempts.values():
+    attempts = (  # a step, a property, two methods, a field
+        old.step,
+        lambda: old.time,
+        old.snapshot,
+        old.save_state,
+        lambda: old.fluid.position.to_numpy(),
+    )
+    for attempt in attempts:
         with pytest.raises(RuntimeRestarted, match="restarted since"):
             attempt()
     assert old.config is TINY and old.step_count == 1  # plain attributes stay readable
