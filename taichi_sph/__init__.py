@@ -14,7 +14,7 @@ The public API is loaded lazily::
 import os
 from importlib import import_module
 
-__version__ = "0.8.12"
+__version__ = "0.8.13"
 
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")  # no Taichi banner, unless asked
 

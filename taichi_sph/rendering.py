@@ -137,22 +137,30 @@ def save_snapshots(
     movie: str | os.PathLike | None = None,
 ) -> list[Path]:
     """Render the snapshot at ``t_star`` (:class:`TimeNotStored` if there is none) or all
-    of them to PNG files named with the time drawn; with ``movie``, also an animated
-    GIF of all snapshots. Returns the files written."""
+    of them to PNG files in the folder ``out_dir``, named with the time drawn; or, for
+    one ``t_star``, to ``out_dir`` itself if it names a ``.png`` file that is not a
+    folder. With ``movie``, also an animated GIF of all snapshots. Returns the files
+    written."""
+    out_dir = Path(out_dir)
+    one_file = out_dir.suffix.lower() == ".png" and not out_dir.is_dir()
+    if one_file and t_star is None:
+        raise ConfigError(
+            f"{out_dir} names one PNG file: give --t-star for one snapshot, or a folder"
+            " for all of them"
+        )
     with xr.open_dataset(run_path, engine="netcdf4") as ds:
         require(ds, ("particle_x", "particle_z", "particle_phase"), "snapshots")
         ds = ds.load()
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    stem = Path(run_path).stem
     if "snapshot" not in ds.dims:
         raise ConfigError("the run stored no particle snapshots")
     stored = [float(t) for t in ds.snapshot.values]
     times = stored if t_star is None else [stored_time(stored, t_star, "snapshot")]
+    (out_dir.parent if one_file else out_dir).mkdir(parents=True, exist_ok=True)
+    stem = Path(run_path).stem
     written = []
     for t in times:
         fig = snapshot_figure(ds, t, colour)
-        path = out_dir / f"{stem}_{colour}_t{t:05.2f}.png"
+        path = out_dir if one_file else out_dir / f"{stem}_{colour}_t{t:05.2f}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)

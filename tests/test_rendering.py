@@ -155,3 +155,17 @@ def test_an_mp4_movie_has_a_frame_per_snapshot(run_file, tmp_path):
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(movie))
     with xr.open_dataset(run_file) as ds:
         assert frames == ds.sizes["snapshot"]
+
+
+def test_one_snapshot_goes_to_the_png_file_named(run_file, tmp_path):
+    target = tmp_path / "figures" / "current.png"
+    assert main(["snapshot", str(run_file), "--t-star", "0.2", "--out", str(target)]) == 0
+    assert [p.name for p in tmp_path.rglob("*.png")] == ["current.png"]
+    assert mpimg.imread(target).shape[1] == 1320
+
+
+def test_a_png_file_for_every_snapshot_is_one_line(run_file, tmp_path, one_line_error):
+    # several snapshots cannot share one file name: refused before anything is drawn
+    assert main(["snapshot", str(run_file), "--out", str(tmp_path / "all.png")]) == 2
+    assert "names one PNG file: give --t-star" in one_line_error()
+    assert not list(tmp_path.iterdir())

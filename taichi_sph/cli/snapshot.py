@@ -27,7 +27,11 @@ def add_parser(commands) -> None:
         choices=("phase", "pressure", "speed", "density"),
     )
     snapshot.add_argument(
-        "--out", type=Path, default=None, help="folder for the PNGs (default: beside the run file)"
+        "--out",
+        type=Path,
+        default=None,
+        help="folder for the PNGs (default: snapshots/ beside the run file), or with"
+        " --t-star a .png file",
     )
     snapshot.add_argument(
         "--movie",
