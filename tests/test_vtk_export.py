@@ -73,3 +73,13 @@ def test_profile_files_hold_the_gridded_fields(exported):
             cells = vtk_to_numpy(image.GetCellData().GetArray(field))
             stored = ds[field].sel(t_star=t).values.astype("f4").ravel()
             np.testing.assert_array_equal(cells, stored)
+
+
+def test_a_file_where_the_folder_should_be_is_one_line(tiny_reference, tmp_path, one_line_error):
+    run_file = write_dataset(tiny_reference, tmp_path / "run.nc")
+    (tmp_path / "vtk").write_text("in the way")
+    assert main(["export", str(run_file), "--vtk", str(tmp_path / "vtk")]) == 2
+    assert "exists and is not a folder" in one_line_error()
+    below = tmp_path / "vtk" / "below"
+    assert main(["export", str(run_file), "--vtk", str(below)]) == 2
+    assert "cannot write the VTK files into" in one_line_error()

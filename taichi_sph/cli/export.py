@@ -25,12 +25,16 @@ def command(args: argparse.Namespace) -> int:
 
     if not args.run_file.is_file():
         raise ConfigError(f"{args.run_file} is not a run file")
+    if args.vtk.exists() and not args.vtk.is_dir():
+        raise ConfigError(f"--vtk {args.vtk} exists and is not a folder")
     try:
         written = export_vtk(args.run_file, args.vtk)
     except (KeyError, ValueError, RuntimeError) as error:
         if isinstance(error, ConfigError):
             raise
         raise ConfigError(f"{args.run_file} is not a readable run file ({error})") from error
+    except OSError as error:
+        raise ConfigError(f"cannot write the VTK files into {args.vtk}: {error}") from error
     for path in written[:2]:
         print(path)
     print(f"{len(written) - 2} VTK files in {args.vtk}")
