@@ -4,6 +4,7 @@ pipe)."""
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import Any, TextIO
@@ -18,6 +19,17 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+
+from .diagnostics import FIT_WINDOW
+
+
+def froude_line(froude: float) -> str:
+    """The dense front's Froude number (lock exchange) for a run's last line, or why
+    there is none."""
+    if math.isfinite(froude):
+        return f"Fr dense {froude:.3f}"
+    lo, hi = FIT_WINDOW
+    return f"Fr dense not measured (the front spent fewer than 3 outputs {lo:g}-{hi:g} H out)"
 
 
 def _console(stream: TextIO | None) -> Console:
@@ -135,17 +147,19 @@ class StudyProgress:
             self._running[run_id] = self._bar.add_task(f"  {run_id}", total=None)
 
     def finished(self, outcome: Any) -> None:
-        """A run ended: its status, cost and dense-front Froude number."""
+        """A run ended: its status, cost and dense-front Froude number (if measured)."""
         elapsed = time.perf_counter() - self.start
         resumed = (
             f" (resumed from step {outcome.resumed_from})"
             if outcome.resumed_from is not None
             else ""
         )
+        # a static tank, or a failed run, has no front speed: nothing said of it
+        froude = froude_line(outcome.froude_dense) if math.isfinite(outcome.froude_dense) else ""
         self._count(
             outcome.run_id,
-            f"{outcome.run_id}: {outcome.status}{resumed}, {outcome.wall_seconds:.1f} s, "
-            f"Fr dense {outcome.froude_dense:.3f}",
+            f"{outcome.run_id}: {outcome.status}{resumed}, {outcome.wall_seconds:.1f} s"
+            + (f", {froude}" if froude else ""),
             elapsed,
         )
 

@@ -290,3 +290,13 @@ def test_results_are_readable_by_the_group_as_the_umask_says(tiny_reference, tmp
     finally:
         os.umask(previous)
     assert path.stat().st_mode & 0o777 == 0o644
+
+
+def test_a_run_too_short_for_a_front_speed_says_why(tmp_path, capsys):
+    # to t* = 0.5 the front never reaches 1 H from the gate: no speed, and the last
+    # line says why instead of printing "nan"
+    argv = ["run", "lock-exchange", "--nx", "40", "--settle-steps", "10", "--t-star-end", "0.5"]
+    assert main([*argv, "--quiet", "--out", str(tmp_path / "short.nc")]) == 0
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.endswith("Fr dense not measured (the front spent fewer than 3 outputs 1-4 H out)")
+    assert "nan" not in last

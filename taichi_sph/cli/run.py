@@ -22,7 +22,7 @@ from ..config import (
     SchemeConfig,
     SimulationConfig,
 )
-from ..progress import RunProgress
+from ..progress import RunProgress, froude_line
 from ..study_file import apply_values, make_run_id
 from .common import (
     EXIT_FAILED,
@@ -284,8 +284,9 @@ def _run_locked(
         return stop.exit_code
     if result.completed:
         discard(policy.folder)
-        fr = result.dataset.froude_number.sel(current="dense").item()
-        print(f"{done}; dense-front Froude number {fr:.3f}", file=sys.stderr)
+        if args.case == "lock-exchange":
+            done += "; " + froude_line(result.dataset.froude_number.sel(current="dense").item())
+        print(done, file=sys.stderr)
         return EXIT_OK
     discard(policy.folder, keep_last_good=True)
     print(f"{done}; last good state in {result.checkpoint}", file=sys.stderr)
