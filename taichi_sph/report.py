@@ -12,6 +12,7 @@ import html
 import itertools
 import os
 import re
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -231,7 +232,7 @@ def write_report(study_dir: str | os.PathLike) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     parts = [_part(label, subset, out) for label, subset in study_subsets(ds)]
     study = ds.attrs.get("study", path.parent.name)
-    status = ", ".join(f"{k}: {v}" for k, v in _status_counts(ds).items())
+    status = _status_line(ds)
     legend = (
         "Fr_H = U / sqrt(g' H) of the dense front (and of the light one); h/H is the dense "
         f"current's mean depth over t* >= {DEPTH_FROM_T_STAR:g}. Theory: Shin, Dalziel & "
@@ -254,9 +255,21 @@ def write_report(study_dir: str | os.PathLike) -> Path:
     return out / "index.md"
 
 
-def _status_counts(ds: xr.Dataset) -> dict[str, int]:
-    values, counts = np.unique(ds.status.values.astype(str), return_counts=True)
-    return {str(v).split(":")[0]: int(c) for v, c in zip(values, counts, strict=True)}
+def _status_line(ds: xr.Dataset) -> str:
+    """How many of the study's points ended how (``failed: <reason>`` counted as
+    ``failed``), and how many combinations of its coordinates are no point of it (an
+    empty ``run_id``: a grid with ``[[extra]]`` points is sparse)."""
+    statuses = ds.status.values.astype(str).ravel()
+    run_ids = (
+        ds.run_id.values.astype(str).ravel() if "run_id" in ds else np.full(statuses.shape, "?")
+    )
+    points = run_ids != ""
+    counts = Counter(status.split(":")[0] for status in statuses[points])
+    line = ", ".join(f"{status}: {count}" for status, count in sorted(counts.items()))
+    others = int((~points).sum())
+    if others:
+        line += f" ({others} other combination(s) of the coordinates are not in the study)"
+    return line
 
 
 def _html(study: str, description: str, status: str, legend: str, parts: list[Part]) -> str:

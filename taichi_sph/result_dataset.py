@@ -146,8 +146,13 @@ VARIABLES: dict[str, dict[str, str]] = {
     "density_light": {"long_name": "light fluid rest density", "units": "kg m-3"},
     "density_heavy": {"long_name": "heavy fluid rest density", "units": "kg m-3"},
     "lock_depth": {"long_name": "depth D of the heavy fluid in the lock", "units": "m"},
-    "status": {"long_name": "run status"},
-    "run_id": {"long_name": "run file id (runs/<run_id>.nc)"},
+    "status": {
+        "long_name": "run status",
+        "comment": "completed, failed: <reason>, interrupted, interrupted (not started), "
+        "stale: <reason>, or missing (no run file answers the point; where run_id is empty "
+        "the combination of coordinates is no point of the study)",
+    },
+    "run_id": {"long_name": "run file id (runs/<run_id>.nc; empty: not a point of the study)"},
     "package_version": {"long_name": "taichi-sph version that made the run"},
     "git_commit": {"long_name": "commit of taichi-sph's checkout that made the run"},
     "steps": {

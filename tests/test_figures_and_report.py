@@ -178,3 +178,20 @@ def test_report_of_something_else_is_one_line(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "is not a study dataset" in err[0]
+
+
+def test_the_report_counts_the_studys_points_by_how_they_ended(tmp_path):
+    # two runs failed for different reasons count as two; a combination of the
+    # coordinates that is no point of the study (empty run_id) is not a missing run
+    ds = synthetic_study()
+    ds["status"] = ds.status.copy(data=ds.status.values.copy())
+    ds["status"][0, 0, 0] = "failed: particles left the tank"
+    ds["status"][0, 1, 1] = "missing"
+    run_ids = np.full(ds.status.shape, "run", dtype=object)
+    run_ids[0, 1, 1] = ""
+    ds["run_id"] = (ds.status.dims, run_ids.astype(str))
+    write_dataset(ds, tmp_path / "study.nc")
+    assert main(["report", str(tmp_path)]) == 0
+    text = (tmp_path / "report" / "index.md").read_text()
+    expected = "Runs: completed: 5, failed: 2 (1 other combination(s) of the coordinates are not"
+    assert expected in text
