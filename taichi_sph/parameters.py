@@ -115,3 +115,16 @@ def derive(config: SimulationConfig) -> Parameters:
         split_density=case.density_light,
         split_top=case.tank_depth,
     )
+
+
+def estimated_particle_steps(config: SimulationConfig) -> float:
+    """About how many particle-steps a run of ``config`` takes: its fluid particles
+    times its settling steps and ``t*_end`` over the Courant step of a particle at rest
+    (``courant_factor h0 / (2 c0)``). The flow's own steps are a little shorter, so
+    this ranks runs by cost (a study starts its longest first) rather than timing one."""
+    parameters = derive(config)
+    time_step = (
+        config.scheme.courant_factor * parameters.smoothing_length / (2.0 * parameters.sound_speed)
+    )
+    duration = config.output.t_star_end * parameters.time_scale
+    return config.case.nx * config.case.nz * (config.scheme.settle_steps + duration / time_step)

@@ -24,6 +24,7 @@ from .checkpoint import discard, folder_for
 from .errors import ConfigError
 from .interruption import INTERRUPTED, StopRequest
 from .locking import exclusive
+from .parameters import estimated_particle_steps
 from .preflight import (
     available_memory,
     check_writable_folder,
@@ -348,7 +349,7 @@ def _run_study_locked(
         remove_stale_temporaries(out_dir / "study.nc")
         client = _dask_client(scheduler) if scheduler is not None else None
         try:
-            todo = _points_to_run(study, runs_dir, force, reporter)
+            todo = longest_first(_points_to_run(study, runs_dir, force, reporter))
             chosen = _workers_for(todo, workers, scheduler)
             threads = max(1, cores() // chosen)
             if todo:
@@ -364,6 +365,13 @@ def _run_study_locked(
     if unplaced is not None:
         raise unplaced
     return path
+
+
+def longest_first(points: list[StudyPoint]) -> list[StudyPoint]:
+    """``points`` in the order a study starts them: the costliest first
+    (:func:`~taichi_sph.parameters.estimated_particle_steps`; ties in study order), so
+    that no long run is left to finish alone while the other workers idle."""
+    return sorted(points, key=lambda point: -estimated_particle_steps(point.config))
 
 
 def _workers_for(todo: list[StudyPoint], workers: int | None, scheduler: str | None) -> int:

@@ -251,15 +251,16 @@ def test_a_flipped_byte_in_a_run_file_is_caught_and_the_run_redone(finished_stud
 def test_a_result_that_cannot_be_placed_halts_the_study_and_keeps_the_rest(tmp_path, capsys):
     path = study_file(tmp_path, TINY_STUDY, '"case.nx" = [40, 60]')
     out = tmp_path / "out"
-    (out / "runs" / RUN).mkdir(parents=True)  # a folder where the first run file goes
+    first = RUN.replace("nx40", "nx60")  # the costlier run, which the study starts first
+    (out / "runs" / first).mkdir(parents=True)  # a folder where its run file goes
     # one run at a time, so the second has not started when the first cannot be placed
     assert main(["study", str(path), "--out", str(out), "--quiet", "--workers", "1"]) == 1
     line = one_line(capsys.readouterr().err)
-    assert f"cannot place the result of {RUN[:-3]}" in line and "no further run" in line
+    assert f"cannot place the result of {first[:-3]}" in line and "no further run" in line
     ds = open_study(out)
     statuses = {int(nx): str(ds.status.sel(resolution=nx).item()) for nx in ds.resolution}
-    assert statuses[40].startswith("failed: cannot place the run file")
-    assert statuses[60] == "interrupted (not started)"
+    assert statuses[60].startswith("failed: cannot place the run file")
+    assert statuses[40] == "interrupted (not started)"
 
 
 # ---------------------------------------------------------------- orphans

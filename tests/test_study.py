@@ -30,7 +30,7 @@ from taichi_sph.study import (
     study_files,
 )
 from taichi_sph.study_file import tomllib
-from taichi_sph.study_runner import failure_reason
+from taichi_sph.study_runner import failure_reason, longest_first
 
 from .helpers import TINY_STUDY, assert_same_run
 
@@ -292,14 +292,15 @@ def test_a_failed_runs_reason_is_its_error_not_taichis_log_after_it():
 
 def test_sigterm_stops_the_study_and_a_rerun_continues_bit_for_bit(tmp_path, capsys):
     # Two runs of about 3,000 steps, one at a time: SIGTERM to the study during the
-    # first leaves its checkpoint and an "interrupted" run file, and the second unstarted.
+    # first (the larger, which a study starts first) leaves its checkpoint and an
+    # "interrupted" run file, and the second unstarted.
     path = tmp_path / "long.toml"
     path.write_text(
         TINY_STUDY.replace("settle_steps = 20", "settle_steps = 3000")
         + '\n[axes]\n"case.nx" = [40, 60]\n'
     )
     out = tmp_path / "out"
-    first = out / "runs" / "lock-exchange_s0.910_nx40_dh1.00.nc"
+    first = out / "runs" / "lock-exchange_s0.910_nx60_dh1.00.nc"
     process = subprocess.Popen(
         [
             *(sys.executable, "-m", "taichi_sph.cli", "study", str(path)),
@@ -320,14 +321,15 @@ def test_sigterm_stops_the_study_and_a_rerun_continues_bit_for_bit(tmp_path, cap
         assert ds.attrs["status"] == "interrupted"
     checkpoint_step = int(step_files(folder_for(first))[-1].stem.split("-")[1])
     status = open_study(out).status.squeeze(["density_ratio", "depth_ratio"])
-    assert status.sel(resolution=40) == "interrupted"
-    assert status.sel(resolution=60) == "interrupted (not started)"
+    assert status.sel(resolution=60) == "interrupted"
+    assert status.sel(resolution=40) == "interrupted (not started)"
     capsys.readouterr()
     assert main(["study", str(path), "--out", str(out), "--workers", "1"]) == 0
     assert f"completed (resumed from step {checkpoint_step})" in capsys.readouterr().err
     assert (open_study(out).status == "completed").all()
     assert not folder_for(first).exists()
-    point = load_study(path).points[0]
+    point = load_study(path).points[1]
+    assert point.config.case.nx == 60
     threads = os.cpu_count() or 1  # what the study gives its one worker
     reference = run(point.config.replace(runtime={"threads": threads})).dataset
     reference_file = write_dataset(reference, tmp_path / "reference.nc")
@@ -420,7 +422,7 @@ def test_a_killed_worker_fails_its_run_the_study_goes_on_and_a_rerun_resumes(
         + '\n[axes]\n"case.nx" = [40, 60]\n'
     )
     out = tmp_path / "out"
-    first = out / "runs" / "lock-exchange_s0.910_nx40_dh1.00.nc"
+    first = out / "runs" / "lock-exchange_s0.910_nx60_dh1.00.nc"
     original = Launcher.start
     killed: list = []
 
@@ -438,14 +440,30 @@ def test_a_killed_worker_fails_its_run_the_study_goes_on_and_a_rerun_resumes(
         return child
 
     monkeypatch.setattr(Launcher, "start", start_then_kill_the_first)
-    # one run at a time, so that the first child started is the nx = 40 run's (two at
-    # a time, the pool's two threads raced to start theirs, and the wrong one was killed)
+    # one run at a time, so that the first child started is the nx = 60 run's, the
+    # costlier (two at a time, the pool's two threads raced to start theirs, and the
+    # wrong one was killed)
     status = open_study(run_study(path, out=out, progress=False, workers=1)).status
     status = status.squeeze(["density_ratio", "depth_ratio"])
-    assert str(status.sel(resolution=40).item()).startswith("failed: worker killed by signal 9")
-    assert status.sel(resolution=60) == "completed"
+    assert str(status.sel(resolution=60).item()).startswith("failed: worker killed by signal 9")
+    assert status.sel(resolution=40) == "completed"
     assert not first.exists() and step_files(folder_for(first))
     monkeypatch.undo()
     capsys.readouterr()
     assert (open_study(run_study(path, out=out, progress=True)).status == "completed").all()
     assert "completed (resumed from step" in capsys.readouterr().err
+
+
+def test_a_study_starts_its_costliest_runs_first():
+    # particle-steps: 36,000 particles outweigh 4,000; near s = 1 the same t* is a longer
+    # physical time (t* = t sqrt(g'/H)), so more steps; equal costs keep study order
+    order = [p.run_id for p in longest_first(list(load_study("paper-convergence").points))]
+    assert order[:2] == ["lock-exchange_s0.976_nx600_dh1.00", "lock-exchange_s0.950_nx600_dh1.00"]
+    assert order[-1] == "lock-exchange_s0.910_nx200_dh1.00"
+    quick = [p.run_id for p in longest_first(list(load_study("quick").points))]
+    assert quick == [
+        "lock-exchange_s0.976_nx200_dh1.00",
+        "lock-exchange_s0.950_nx200_dh1.00",
+        "lock-exchange_s0.910_nx200_dh1.00",  # the same steps as the D/H = 0.5 lock,
+        "lock-exchange_s0.910_nx200_dh0.50",  # which comes after it in the study file
+    ]
