@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from typing import Any, TextIO
 
 from rich.console import Console
@@ -110,14 +111,38 @@ class RunProgress:
         self._bar.update(self._task, completed=done, detail=detail)
 
 
+def time_to_finish(in_flight: list[float], queued: list[float], workers: int) -> float:
+    """Seconds until the last run ends, when the runs in flight need ``in_flight``
+    seconds more and the ``queued`` ones (in the order they start) take their seconds
+    each, on ``workers`` that each start the next run as they free up."""
+    free = sorted([*in_flight, *[0.0] * max(0, workers - len(in_flight))])
+    for seconds in queued:
+        free[0] += seconds
+        free.sort()
+    return max(free, default=0.0)
+
+
 class StudyProgress:
     """A study's progress: one bar for the runs done out of all, one line for each run
-    in flight (live display), and one log line per run as it ends."""
+    in flight (live display), and one log line per run as it ends, with the time left:
+    from the runs' estimated costs once :meth:`plan` has them (the seconds a
+    particle-step took in the runs done so far), else from their count."""
 
-    def __init__(self, total: int, stream: TextIO | Any | None = None) -> None:
+    def __init__(
+        self,
+        total: int,
+        stream: TextIO | Any | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         self.total = total
         self.done = 0
-        self.start = time.perf_counter()
+        self.clock = clock
+        self.start = clock()
+        self._costs: dict[str, float] = {}
+        self._workers = 1
+        self._started: dict[str, float] = {}
+        self._ended: set[str] = set()
+        self._measured: list[tuple[float, float]] = []
         self.console = _console(stream)
         self.live = _live(self.console)
         self._bar: Progress | None = None
@@ -141,14 +166,25 @@ class StudyProgress:
             self._bar.stop()
             self._bar = None
 
+    def plan(self, costs: dict[str, float], workers: int) -> None:
+        """The runs to do, in the order they start, with their estimated particle-steps
+        (:func:`~taichi_sph.parameters.estimated_particle_steps`), ``workers`` at once."""
+        self._costs = dict(costs)
+        self._workers = workers
+
     def started(self, run_id: str) -> None:
         """A run has started (shown while it runs)."""
+        self._started[run_id] = self.clock()
         if self._bar is not None:
             self._running[run_id] = self._bar.add_task(f"  {run_id}", total=None)
 
     def finished(self, outcome: Any) -> None:
         """A run ended: its status, cost and dense-front Froude number (if measured)."""
-        elapsed = time.perf_counter() - self.start
+        elapsed = self.clock() - self.start
+        self._ended.add(outcome.run_id)
+        cost = self._costs.get(outcome.run_id)
+        if cost and outcome.status == "completed" and outcome.resumed_from is None:
+            self._measured.append((outcome.wall_seconds, cost))
         resumed = (
             f" (resumed from step {outcome.resumed_from})"
             if outcome.resumed_from is not None
@@ -165,17 +201,36 @@ class StudyProgress:
 
     def skipped(self, run_id: str) -> None:
         """A run was done before and is kept."""
-        self._count(run_id, f"{run_id}: done before, skipped", time.perf_counter() - self.start)
+        self._count(run_id, f"{run_id}: done before, skipped", self.clock() - self.start, False)
 
     def note(self, message: str) -> None:
         """A message above the display."""
         self.console.print(message, markup=False, soft_wrap=True)
 
-    def _count(self, run_id: str, message: str, elapsed: float) -> None:
+    def _time_left(self, elapsed: float) -> float | None:
+        """Seconds until the study ends (None: not known yet)."""
+        if not self._costs:  # by count, of the runs this study ran
+            ran = len(self._ended)
+            return elapsed / ran * (self.total - self.done) if ran else None
+        if not self._measured:
+            return None
+        per_particle_step = sum(w for w, _ in self._measured) / sum(c for _, c in self._measured)
+        now = self.clock()
+        left = [run for run in self._costs if run not in self._ended]
+        in_flight = [
+            max(0.0, per_particle_step * self._costs[run] - (now - self._started[run]))
+            for run in left
+            if run in self._started
+        ]
+        queued = [per_particle_step * self._costs[run] for run in left if run not in self._started]
+        return time_to_finish(in_flight, queued, self._workers)
+
+    def _count(self, run_id: str, message: str, elapsed: float, ran: bool = True) -> None:
         self.done += 1
-        eta = elapsed / self.done * (self.total - self.done)
+        left = self._time_left(elapsed) if ran else None
+        eta = "" if left is None else f", ETA {left:.0f} s"
         self.console.print(
-            f"[{self.done}/{self.total}] {message}  (elapsed {elapsed:.0f} s, ETA {eta:.0f} s)",
+            f"[{self.done}/{self.total}] {message}  (elapsed {elapsed:.0f} s{eta})",
             markup=False,
             soft_wrap=True,
         )

@@ -355,6 +355,9 @@ def _run_study_locked(
             if todo:
                 pace = f"on {scheduler}" if client is not None else f"{chosen} at a time"
                 reporter.note(f"{len(todo)} run(s) to do, {pace}, {threads} thread(s) each")
+                if client is None:  # a cluster's runs start where and when it decides
+                    costs = {p.run_id: estimated_particle_steps(p.config) for p in todo}
+                    reporter.plan(costs, chosen)
             failures, unplaced = _run_points(
                 todo, chosen, threads, client, runs_dir, not force, stop, reporter
             )
