@@ -184,7 +184,10 @@ class StudyProgress:
         self._ended.add(outcome.run_id)
         cost = self._costs.get(outcome.run_id)
         if cost and outcome.status == "completed" and outcome.resumed_from is None:
-            self._measured.append((outcome.wall_seconds, cost))
+            # from its start here, as the runs in flight are timed (a worker's start-up in)
+            began = self._started.get(outcome.run_id)
+            seconds = outcome.wall_seconds if began is None else self.start + elapsed - began
+            self._measured.append((seconds, cost))
         resumed = (
             f" (resumed from step {outcome.resumed_from})"
             if outcome.resumed_from is not None
