@@ -18,7 +18,11 @@ from .config import ConfigError  # noqa: E402
 from .figures import require  # noqa: E402
 from .parameters import derive  # noqa: E402
 from .particle_kinds import ParticleKind  # noqa: E402
-from .result_dataset import config_attributes, stored_time  # noqa: E402
+from .result_dataset import (  # noqa: E402
+    config_attributes,
+    reached_snapshots,
+    snapshot_time,
+)
 from .theory import BENJAMIN_MAX_DISSIPATION_DEPTH  # noqa: E402
 
 PHASE_COLOURS = {
@@ -57,7 +61,7 @@ def snapshot_figure(ds: xr.Dataset, t_star: float, colour: str = "phase") -> plt
     require(ds, ("particle_x", "particle_z", "particle_phase", variable), "a snapshot")
     if "snapshot" not in ds.dims or ds.sizes["snapshot"] == 0:
         raise ConfigError("the run stored no particle snapshots")
-    snap = ds.sel(snapshot=stored_time(ds.snapshot.values, t_star, "snapshot"))
+    snap = ds.sel(snapshot=snapshot_time(ds, t_star))
     x = snap.particle_x.values
     z = snap.particle_z.values
     phase = snap.particle_phase.values
@@ -153,8 +157,9 @@ def save_snapshots(
         ds = ds.load()
     if "snapshot" not in ds.dims:
         raise ConfigError("the run stored no particle snapshots")
-    stored = [float(t) for t in ds.snapshot.values]
-    times = stored if t_star is None else [stored_time(stored, t_star, "snapshot")]
+    times = reached_snapshots(ds) if t_star is None else [snapshot_time(ds, t_star)]
+    if not times:
+        raise ConfigError(f"the run reached none of its snapshots: {ds.attrs.get('status')}")
     (out_dir.parent if one_file else out_dir).mkdir(parents=True, exist_ok=True)
     stem = Path(run_path).stem
     written = []
@@ -191,8 +196,8 @@ def save_movie(ds: xr.Dataset, path: Path, colour: str = "phase", fps: float = 2
     ``--snapshot-every`` stores enough of them to animate."""
     writer = _movie_writer(path, fps)
     frames = []
-    for t in ds.snapshot.values:
-        fig = snapshot_figure(ds, float(t), colour)
+    for t in reached_snapshots(ds):
+        fig = snapshot_figure(ds, t, colour)
         fig.canvas.draw()
         frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
         plt.close(fig)

@@ -489,6 +489,28 @@ def stored_time(available: np.ndarray, wanted: float, what: str) -> float:
     )
 
 
+def reached_snapshots(ds: xr.Dataset) -> list[float]:
+    """The t* of the particle snapshots a run file holds: those its run reached (one
+    that failed or was interrupted keeps its later snapshots as NaN)."""
+    if "snapshot" not in ds.dims or "particle_x" not in ds:
+        return []
+    reached = np.isfinite(ds.particle_x).any([d for d in ds.particle_x.dims if d != "snapshot"])
+    return [float(t) for t, ok in zip(ds.snapshot.values, reached.values, strict=True) if ok]
+
+
+def snapshot_time(ds: xr.Dataset, wanted: float) -> float:
+    """The reached snapshot (t*) within :data:`TIME_TOLERANCE` of ``wanted``; otherwise
+    :class:`TimeNotStored` naming those there are (and how the run ended, if it did not
+    complete)."""
+    try:
+        return stored_time(reached_snapshots(ds), wanted, "snapshot")
+    except TimeNotStored as error:
+        status = str(ds.attrs.get("status", "completed"))
+        if status == "completed":
+            raise
+        raise TimeNotStored(f"{error}; the run ended {status.split(';')[0]}") from None
+
+
 def read_config(ds: xr.Dataset) -> SimulationConfig:
     """The configuration stored in a result file."""
     return SimulationConfig.from_dict(json.loads(ds.attrs["run_config_json"]))

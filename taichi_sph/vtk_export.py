@@ -23,7 +23,7 @@ import xarray as xr
 
 from .errors import ConfigError
 from .particle_kinds import ParticleKind
-from .result_dataset import PARTICLE_VARIABLES, write_bytes_atomic
+from .result_dataset import PARTICLE_VARIABLES, reached_snapshots, write_bytes_atomic
 
 _VTK_TYPES = {
     np.dtype(np.float32): "Float32",
@@ -124,10 +124,10 @@ def export_vtk(run_file: str | os.PathLike, folder: str | os.PathLike) -> list[P
     folder = Path(folder)
     written: list[Path] = []
     series = {"particles": [], "profiles": []}
-    for t in ds.snapshot.values if "snapshot" in ds.dims else []:
-        name = f"particles_t{float(t):08.3f}.vtp"
+    for t in reached_snapshots(ds):
+        name = f"particles_t{t:08.3f}.vtp"
         written.append(write_bytes_atomic(particles_vtp(ds.sel(snapshot=t)), folder / name))
-        series["particles"].append((float(t), name))
+        series["particles"].append((t, name))
     finished = np.isfinite(ds.kinetic_energy.values)
     for t in ds.t_star.values[finished]:
         name = f"profiles_t{float(t):08.3f}.vti"

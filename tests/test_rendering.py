@@ -169,3 +169,27 @@ def test_a_png_file_for_every_snapshot_is_one_line(run_file, tmp_path, one_line_
     assert main(["snapshot", str(run_file), "--out", str(tmp_path / "all.png")]) == 2
     assert "names one PNG file: give --t-star" in one_line_error()
     assert not list(tmp_path.iterdir())
+
+
+@pytest.fixture()
+def failed_run_file(run_file, tmp_path):
+    # a run that failed between its two snapshots keeps the second as NaN
+    with xr.open_dataset(run_file) as ds:
+        failed = ds.load()
+    for name in [v for v in failed.data_vars if "snapshot" in failed[v].dims]:
+        if failed[name].dtype.kind == "f":
+            failed[name].loc[{"snapshot": 0.2}] = np.nan
+    failed.attrs["status"] = "failed: density deviates 31 % from rest at step 9; first offending"
+    return write_dataset(failed, tmp_path / "failed.nc")
+
+
+def test_a_snapshot_the_run_did_not_reach_is_an_error_saying_how_it_ended(
+    failed_run_file, tmp_path, one_line_error
+):
+    argv = ["snapshot", str(failed_run_file), "--t-star", "0.2", "--out", str(tmp_path / "a.png")]
+    assert main(argv) == 2
+    message = one_line_error()
+    assert "no snapshot at t* = 0.2; stored at t* = 0; the run ended failed: density" in message
+    assert "first offending" not in message
+    assert main(["snapshot", str(failed_run_file), "--out", str(tmp_path / "all")]) == 0
+    assert [p.name for p in (tmp_path / "all").iterdir()] == ["failed_phase_t00.00.png"]

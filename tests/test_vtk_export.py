@@ -83,3 +83,12 @@ def test_a_file_where_the_folder_should_be_is_one_line(tiny_reference, tmp_path,
     below = tmp_path / "vtk" / "below"
     assert main(["export", str(run_file), "--vtk", str(below)]) == 2
     assert "cannot write the VTK files into" in one_line_error()
+
+
+def test_a_failed_runs_unreached_snapshots_are_not_exported(tiny_reference, tmp_path):
+    failed = tiny_reference.copy(deep=True)
+    failed["particle_x"].loc[{"snapshot": 0.2}] = np.nan
+    failed.attrs["status"] = "failed: particles left the tank"
+    run_file = write_dataset(failed, tmp_path / "run.nc")
+    assert main(["export", str(run_file), "--vtk", str(tmp_path / "vtk")]) == 0
+    assert collection(tmp_path / "vtk" / "particles.pvd") == [(0.0, "particles_t0000.000.vtp")]

@@ -28,6 +28,13 @@ def main(paths: list[str]) -> None:
         interface = (a["nz"] // 2) * dp
         for t_star in ds.snapshot.values:
             one = ds.sel(snapshot=t_star)
+            seconds = float(t_star) * float(ds.attrs["time_scale"])
+            if not np.isfinite(one.particle_x.values).all():  # a run that failed before it
+                print(
+                    f"| {path.split('/')[-1]} | {a['scheme']} | {a['density_ratio']:.3f} | "
+                    f"{seconds:.1f} | - | - (not reached: {a['status'][:60]}) |"
+                )
+                continue
             phase = one.particle_phase.values
             fluid = phase != ParticleKind.BOUNDARY
             x, z = one.particle_x.values[fluid], one.particle_z.values[fluid]
@@ -35,7 +42,6 @@ def main(paths: list[str]) -> None:
             rest = np.where(dense, a["density_heavy"], a["density_light"])
             volume = rest * dp * dp / one.particle_density.values[fluid]
             rms, crossed = diag.interface_departure(x, z, volume, dense, interface, edges)
-            seconds = float(t_star) * float(ds.attrs["time_scale"])
             print(
                 f"| {path.split('/')[-1]} | {a['scheme']} | {a['density_ratio']:.3f} | "
                 f"{seconds:.1f} | {rms / dp:.2f} | {100 * crossed:.1f} |"
