@@ -260,10 +260,9 @@ def _status_line(ds: xr.Dataset) -> str:
     ``failed``), and how many combinations of its coordinates are no point of it (an
     empty ``run_id``: a grid with ``[[extra]]`` points is sparse)."""
     statuses = ds.status.values.astype(str).ravel()
-    run_ids = (
-        ds.run_id.values.astype(str).ravel() if "run_id" in ds else np.full(statuses.shape, "?")
-    )
-    points = run_ids != ""
+    points = np.ones(statuses.shape, dtype=bool)
+    if "run_id" in ds:
+        points = ds.run_id.values.astype(str).ravel() != ""
     counts = Counter(status.split(":")[0] for status in statuses[points])
     line = ", ".join(f"{status}: {count}" for status, count in sorted(counts.items()))
     others = int((~points).sum())
