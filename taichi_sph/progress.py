@@ -180,13 +180,14 @@ class StudyProgress:
 
     def finished(self, outcome: Any) -> None:
         """A run ended: its status, cost and dense-front Froude number (if measured)."""
-        elapsed = self.clock() - self.start
+        now = self.clock()
+        elapsed = now - self.start
         self._ended.add(outcome.run_id)
         cost = self._costs.get(outcome.run_id)
         if cost and outcome.status == "completed" and outcome.resumed_from is None:
             # from its start here, as the runs in flight are timed (a worker's start-up in)
             began = self._started.get(outcome.run_id)
-            seconds = outcome.wall_seconds if began is None else self.start + elapsed - began
+            seconds = outcome.wall_seconds if began is None else now - began
             self._measured.append((seconds, cost))
         resumed = (
             f" (resumed from step {outcome.resumed_from})"
